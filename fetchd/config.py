@@ -1,0 +1,237 @@
+"""Configuration: built-in defaults, a TOML file on top, validated on load.
+
+The schema is the single source of truth for every key: its type, its default,
+what values are allowed and a one-line doc. ``fetchd check-config`` prints the
+effective config from it and ``etc/fetchd.toml`` documents the same keys. An
+error always names the key, the bad value and what is allowed, because a robot
+that starts on a typo'd config is worse than one that refuses to start.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from .errors import ConfigError
+
+FAULT_MODES = ("none", "silent", "stuck", "slow", "garbage")
+LOG_LEVELS = ("debug", "info", "warning", "error")
+
+
+@dataclass(frozen=True)
+class Field:
+    """One config key: default, a checker returning an error text or None, and a doc line."""
+
+    default: Any
+    check: Callable[[Any], str | None]
+    doc: str
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def number(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False):
+    def check(v: Any) -> str | None:
+        desc = "a finite number"
+        if lo is not None and hi is not None:
+            desc += f" in {'(' if lo_open else '['}{lo}, {hi}]"
+        elif lo is not None:
+            desc += f" {'>' if lo_open else '>='} {lo}"
+        if not _is_number(v):
+            return f"must be {desc}"
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            return f"must be {desc}"
+        if hi is not None and v > hi:
+            return f"must be {desc}"
+        return None
+    return check
+
+
+def integer(lo: int | None = None, hi: int | None = None):
+    def check(v: Any) -> str | None:
+        rng = f" in [{lo}, {hi}]" if lo is not None and hi is not None else (
+            f" >= {lo}" if lo is not None else "")
+        if not isinstance(v, int) or isinstance(v, bool):
+            return f"must be an integer{rng}"
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            return f"must be an integer{rng}"
+        return None
+    return check
+
+
+def boolean(v: Any) -> str | None:
+    return None if isinstance(v, bool) else "must be true or false"
+
+
+def one_of(*allowed: str):
+    def check(v: Any) -> str | None:
+        if v not in allowed:
+            return f"must be one of: {', '.join(repr(a) for a in allowed)}"
+        return None
+    return check
+
+
+def string(allow_empty: bool = True):
+    def check(v: Any) -> str | None:
+        if not isinstance(v, str):
+            return "must be a string"
+        if not allow_empty and not v:
+            return "must be a non-empty string"
+        return None
+    return check
+
+
+def int_list(lo: int = 0):
+    def check(v: Any) -> str | None:
+        if not isinstance(v, list) or not all(isinstance(i, int) and not isinstance(i, bool)
+                                               and i >= lo for i in v):
+            return f"must be a list of integers >= {lo}"
+        return None
+    return check
+
+
+def abs_path(v: Any) -> str | None:
+    if not isinstance(v, str) or not v.startswith("/"):
+        return "must be an absolute path string"
+    if len(v.encode()) > 107:
+        return "must be at most 107 bytes (the AF_UNIX path limit)"
+    return None
+
+
+SCHEMA: dict[str, dict[str, Field]] = {
+    "daemon": {
+        "socket": Field("/run/fetchd/fetchd.sock", abs_path,
+                        "Unix socket the JSON-RPC API listens on (mode 0660)"),
+        "allow_uids": Field([0], int_list(), "peer uids allowed on the socket (besides the socket group)"),
+        "allow_gids": Field([], int_list(), "peer gids allowed on the socket; the socket's own group is always allowed"),
+        "log_level": Field("info", one_of(*LOG_LEVELS), "log verbosity"),
+        "event_interval": Field(1.0, number(0.05, 60.0), "seconds between loop statistics events"),
+        "max_clients": Field(64, integer(1, 1024), "simultaneous socket clients; more are refused"),
+    },
+    "drivers": {
+        "default": Field("fake", string(False), "driver for every device unless overridden below"),
+        "camera": Field("", string(), "driver for the camera (empty: use default)"),
+        "base": Field("", string(), "driver for the base (empty: use default)"),
+        "head": Field("", string(), "driver for the pan/tilt head (empty: use default)"),
+        "arm": Field("", string(), "driver for the arm and gripper (empty: use default)"),
+    },
+    "control": {
+        "rate_hz": Field(50.0, number(1.0, 1000.0), "control loop rate"),
+        "command_timeout": Field(0.5, number(0.02, 10.0), "seconds a motion command lasts unless renewed"),
+        "stall_timeout": Field(0.2, number(0.02, 5.0), "stall watchdog: stop everything if the loop has not ticked for this long"),
+        "health_rate_hz": Field(10.0, number(0.1, 100.0), "how often the loop polls device health"),
+    },
+    "limits": {
+        "max_linear": Field(0.5, number(0.0, 5.0, lo_open=True), "base linear speed limit, m/s"),
+        "max_angular": Field(1.5, number(0.0, 10.0, lo_open=True), "base angular speed limit, rad/s"),
+        "max_linear_accel": Field(1.0, number(0.0, 20.0, lo_open=True), "base linear acceleration limit, m/s^2"),
+        "max_angular_accel": Field(3.0, number(0.0, 50.0, lo_open=True), "base angular acceleration limit, rad/s^2"),
+    },
+    "fake": {
+        "faults_enabled": Field(False, boolean, "master switch for the fault knobs below"),
+        "camera_fault": Field("none", one_of(*FAULT_MODES), "injected camera fault"),
+        "base_fault": Field("none", one_of(*FAULT_MODES), "injected base fault"),
+        "head_fault": Field("none", one_of(*FAULT_MODES), "injected head fault"),
+        "arm_fault": Field("none", one_of(*FAULT_MODES), "injected arm fault"),
+        "fault_after": Field(0.0, number(0.0), "seconds after open() before the faults start"),
+        "slow_delay": Field(0.3, number(0.0, 10.0), "extra latency of a 'slow' device, seconds"),
+        "camera_width": Field(640, integer(16, 4096), "fake camera image width, px"),
+        "camera_height": Field(480, integer(16, 4096), "fake camera image height, px"),
+        "camera_hfov_deg": Field(55.0, number(10.0, 170.0), "fake camera horizontal field of view"),
+        "camera_rate_hz": Field(15.0, number(0.1, 120.0), "fake camera frame rate"),
+        "camera_height_m": Field(0.55, number(0.05, 3.0), "fake camera height above the floor"),
+        "camera_tilt_deg": Field(-30.0, number(-89.0, 0.0), "fake camera pitch (negative looks down)"),
+    },
+}
+
+
+def defaults() -> dict[str, dict[str, Any]]:
+    """The built-in config: what ``fetchd run`` uses with no file."""
+    return {sec: {k: copy.deepcopy(f.default) for k, f in fields.items()}
+            for sec, fields in SCHEMA.items()}
+
+
+def merge(base: Mapping[str, Any], overlay: Mapping[str, Any], source: str = "config") -> dict:
+    """Validate ``overlay`` against the schema and return ``base`` updated by it."""
+    out = copy.deepcopy(dict(base))
+    if not isinstance(overlay, Mapping):
+        raise ConfigError(f"{source}: the top level must be a table of sections")
+    for sec, table in overlay.items():
+        if sec not in SCHEMA:
+            raise ConfigError(f"{source}: unknown section [{sec}]; allowed sections: "
+                              f"{', '.join('[' + s + ']' for s in SCHEMA)}")
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"{source}: '{sec}' must be a table ([{sec}]), got {table!r}")
+        for key, value in table.items():
+            fields = SCHEMA[sec]
+            if key not in fields:
+                raise ConfigError(f"{source}: unknown key '{sec}.{key}'; allowed keys in [{sec}]: "
+                                  f"{', '.join(fields)}")
+            problem = fields[key].check(value)
+            if problem:
+                raise ConfigError(f"{source}: {sec}.{key} = {value!r}: {problem}")
+            out[sec][key] = copy.deepcopy(value)
+    _check_cross(out, source)
+    return out
+
+
+def _check_cross(cfg: Mapping[str, Any], source: str) -> None:
+    """Rules that involve more than one key."""
+    period = 1.0 / cfg["control"]["rate_hz"]
+    if cfg["control"]["stall_timeout"] < 2 * period:
+        raise ConfigError(
+            f"{source}: control.stall_timeout = {cfg['control']['stall_timeout']!r}: must be at least "
+            f"two loop periods ({2 * period:.3f} s at control.rate_hz = {cfg['control']['rate_hz']})")
+    if cfg["control"]["command_timeout"] < period:
+        raise ConfigError(
+            f"{source}: control.command_timeout = {cfg['control']['command_timeout']!r}: must be at "
+            f"least one loop period ({period:.3f} s)")
+
+
+def load(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> dict:
+    """Defaults, then the TOML file at ``path`` (if any), then ``overrides`` (command line)."""
+    cfg = defaults()
+    if path is not None:
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"cannot read config file {p}: {exc.strerror or exc}") from exc
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+        cfg = merge(cfg, data, source=str(p))
+    if overrides:
+        cfg = merge(cfg, overrides, source="command line")
+    return cfg
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(i) for i in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} as TOML")
+
+
+def to_toml(cfg: Mapping[str, Any], with_docs: bool = True) -> str:
+    """Render a config as TOML (with each key's doc as a comment), readable back by ``load``."""
+    lines: list[str] = []
+    for sec, table in cfg.items():
+        lines.append(f"[{sec}]")
+        for key, value in table.items():
+            if with_docs and sec in SCHEMA and key in SCHEMA[sec]:
+                lines.append(f"# {SCHEMA[sec][key].doc}")
+            lines.append(f"{key} = {_toml_value(value)}")
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,183 @@
+"""Timestamped data types exchanged between drivers and the rest of fetchd.
+
+Every reading carries the capture stamp on the daemon's injected clock, because
+downstream code (pose buffers, occupancy mapping, detection localisation) must
+pair each camera frame with the robot pose *at capture*, not the latest pose;
+that pairing is what the original robot lacked.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class HealthState(str, enum.Enum):
+    """Coarse device health, ordered from good to bad."""
+
+    OK = "ok"
+    DEGRADED = "degraded"
+    FAULT = "fault"
+
+    @property
+    def severity(self) -> int:
+        return {"ok": 0, "degraded": 1, "fault": 2}[self.value]
+
+
+@dataclass(frozen=True)
+class Health:
+    """A device's health with a human-readable reason (empty when OK)."""
+
+    state: HealthState
+    reason: str = ""
+
+    @classmethod
+    def ok(cls) -> "Health":
+        return cls(HealthState.OK, "")
+
+    def to_dict(self) -> dict:
+        return {"state": self.state.value, "reason": self.reason}
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics of a colour image (pixels); depth is registered to it."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def matrix(self) -> np.ndarray:
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @classmethod
+    def from_fov(cls, width: int, height: int, hfov_deg: float) -> "Intrinsics":
+        """Square pixels, principal point at the centre, horizontal field of view given."""
+        fx = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
+        return cls(width, height, fx, fx, (width - 1) / 2.0, (height - 1) / 2.0)
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose: position in metres, heading in radians (counter-clockwise from +x)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+
+    def to_dict(self) -> dict:
+        return {"x": self.x, "y": self.y, "theta": self.theta}
+
+
+@dataclass(frozen=True)
+class RGBDFrame:
+    """One registered colour + depth capture.
+
+    ``color`` is H×W×3 uint8 RGB; ``depth`` is H×W float32 metres registered to the
+    colour image (NaN where unknown); ``camera_pose`` is the 4×4 transform from the
+    camera optical frame (x right, y down, z forward) to the base frame at capture;
+    ``stamp`` is the capture time on the daemon clock.
+    """
+
+    color: np.ndarray
+    depth: np.ndarray
+    intrinsics: Intrinsics
+    camera_pose: np.ndarray
+    stamp: float
+    seq: int = 0
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` unless the frame is well formed (drivers call this on garbage)."""
+        h, w = self.intrinsics.height, self.intrinsics.width
+        if self.color.shape != (h, w, 3) or self.color.dtype != np.uint8:
+            raise ValueError(f"colour must be {h}x{w}x3 uint8, got {self.color.shape} {self.color.dtype}")
+        if self.depth.shape != (h, w) or self.depth.dtype != np.float32:
+            raise ValueError(f"depth must be {h}x{w} float32, got {self.depth.shape} {self.depth.dtype}")
+        if self.camera_pose.shape != (4, 4) or not np.all(np.isfinite(self.camera_pose)):
+            raise ValueError("camera_pose must be a finite 4x4 transform")
+        if not math.isfinite(self.stamp):
+            raise ValueError("stamp must be finite")
+        finite = self.depth[np.isfinite(self.depth)]
+        if finite.size and float(finite.min()) < 0.0:
+            raise ValueError("depth must be non-negative metres (NaN where unknown)")
+
+
+@dataclass(frozen=True)
+class Odometry:
+    """Base odometry: pose integrated from wheel motion, body-frame velocities, stamp."""
+
+    pose: Pose2D
+    linear: float
+    angular: float
+    stamp: float
+
+    def to_dict(self) -> dict:
+        return {**self.pose.to_dict(), "linear": self.linear, "angular": self.angular, "stamp": self.stamp}
+
+
+@dataclass(frozen=True)
+class JointState:
+    """Positions (rad or m), velocities and efforts of named joints at ``stamp``."""
+
+    names: tuple[str, ...]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...] = ()
+    effort: tuple[float, ...] = ()
+    stamp: float = 0.0
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(zip(self.names, self.position))
+
+    def to_dict(self) -> dict:
+        return {"names": list(self.names), "position": list(self.position),
+                "velocity": list(self.velocity), "stamp": self.stamp}
+
+
+@dataclass(frozen=True)
+class GripperState:
+    """Parallel-jaw gripper: measured aperture between the fingers (m), effort, stamp."""
+
+    aperture: float
+    effort: float = 0.0
+    stamp: float = 0.0
+
+
+@dataclass(frozen=True)
+class JointLimit:
+    """Position range (rad or m) and maximum speed (rad/s or m/s) of one joint."""
+
+    lower: float
+    upper: float
+    max_velocity: float
+
+    def contains(self, value: float) -> bool:
+        return self.lower <= value <= self.upper
+
+
+@dataclass(frozen=True)
+class HeadState:
+    """Pan and tilt angles (rad) at ``stamp``."""
+
+    pan: float
+    tilt: float
+    stamp: float = 0.0
+
+
+@dataclass
+class DeviceSet:
+    """The four devices the daemon runs, as opened together and closed together."""
+
+    camera: "object"
+    base: "object"
+    head: "object"
+    arm: "object"
+    extras: dict = field(default_factory=dict)
+
+    def items(self):
+        return [("camera", self.camera), ("base", self.base), ("head", self.head), ("arm", self.arm)]
