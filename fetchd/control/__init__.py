@@ -1,0 +1,1 @@
+"""Real-time side of fetchd: the fixed-rate loop, motion safety and the stall watchdog."""

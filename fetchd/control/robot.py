@@ -1,0 +1,219 @@
+"""The Robot: devices, motion safety and the control loop, behind one thread-safe API.
+
+Everything that moves the robot goes through here: the socket's ``drive``,
+later navigation and manipulation. Requests from any thread are validated and
+stored by :class:`~fetchd.control.safety.MotionSafety`; only the control
+loop's thread talks to the base. Each tick the loop reads odometry, polls
+device health at its own lower rate, computes the safe output and sends it to
+the base with a short deadline (so a base whose loop dies stops on its own),
+and publishes state changes and faults on the event bus.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from typing import Any, Callable, Mapping
+
+from ..clock import Clock
+from ..drivers.interfaces import DEVICE_KINDS
+from ..drivers.registry import DriverSet
+from ..drivers.types import Health, HealthState, Odometry, Pose2D
+from ..errors import CommandRejected
+from ..events import EventBus
+from .loop import ControlLoop
+from .safety import Limits, MotionSafety
+from .watchdog import StallWatchdog
+
+log = logging.getLogger(__name__)
+
+
+class Robot:
+    """Owns the driver set, the loop, safety and the stall watchdog."""
+
+    def __init__(self, config: Mapping[str, Any], drivers: DriverSet, events: EventBus | None = None,
+                 clock: Clock | None = None, wall_clock: Clock | None = None) -> None:
+        self.config = config
+        self.drivers = drivers
+        self.clock = clock or drivers.clock
+        self.events = events or EventBus()
+        ctl = config["control"]
+        self.command_timeout = float(ctl["command_timeout"])
+        self.safety = MotionSafety(Limits.from_config(config), self.command_timeout)
+        self.loop = ControlLoop(self.clock, ctl["rate_hz"], self._tick)
+        self.watchdog = StallWatchdog(ctl["stall_timeout"], self._on_stall, wall_clock)
+        self._health_period = 1.0 / ctl["health_rate_hz"]
+        self._next_health = -math.inf
+        self._health: dict[str, Health] = {k: Health.ok() for k in DEVICE_KINDS}
+        self._odom = Odometry(Pose2D(), 0.0, 0.0, self.clock.now())
+        self._last_now: float | None = None
+        self._output = (0.0, 0.0)
+        self._state = "starting"
+        self._stopping = False
+        self._state_lock = threading.Lock()
+        #: callables run at the end of every tick with ``now`` (e.g. the systemd watchdog ping)
+        self.tick_hooks: list[Callable[[float], None]] = []
+
+    # -- lifecycle ----------------------------------------------------------------
+    def start(self) -> None:
+        """Start the loop and the stall watchdog (drivers must already be open)."""
+        self.loop.start()
+        self.watchdog.start()
+
+    def wait_running(self, timeout: float) -> bool:
+        """True once the loop has completed its first tick."""
+        return self.loop.first_tick.wait(timeout)
+
+    def shutdown(self) -> None:
+        """Command zero, stop the loop and watchdog. Drivers are closed by the owner."""
+        self._stopping = True
+        self.safety.stop()
+        self._set_state("stopping", "shutting down")
+        self.watchdog.stop()
+        self.loop.stop()
+        try:
+            base = self.drivers["base"]
+            base.set_velocity(0.0, 0.0, self.clock.now())
+        except Exception:
+            log.exception("zero command at shutdown failed")
+        self.drivers.stop_all()
+
+    # -- commands (any thread) ------------------------------------------------
+    def drive(self, linear: float, angular: float, duration: float | None = None,
+              source: str = "rpc") -> dict:
+        """Validate and start a timed base motion; raises CommandRejected with the reason."""
+        if not self.loop.first_tick.is_set() or self._stopping:
+            raise CommandRejected(f"the robot is not accepting motion (state {self._state})")
+        cmd = self.safety.submit(linear, angular, duration, self.clock.now(), source)
+        return {"linear": cmd.linear, "angular": cmd.angular, "deadline": cmd.deadline,
+                "duration": cmd.deadline - self.clock.now()}
+
+    def stop(self) -> None:
+        self.safety.stop()
+
+    def estop(self, reason: str = "e-stop requested") -> None:
+        self.safety.estop(reason)
+        self.drivers.stop_all()
+        self.events.publish("estop", latched=True, reason=reason)
+        self._set_state("estop", reason)
+
+    def reset_estop(self) -> None:
+        faulty = [f"{k} is {h.state.value} ({h.reason})" for k, h in self._health.items()
+                  if h.state is HealthState.FAULT]
+        self.safety.reset("; ".join(faulty) if faulty else None)
+        self.events.publish("estop", latched=False, reason="reset")
+
+    # -- queries (any thread) -------------------------------------------------
+    @property
+    def state(self) -> str:
+        return self._state
+
+    @property
+    def odometry(self) -> Odometry:
+        return self._odom
+
+    def status(self) -> dict:
+        odom = self._odom
+        v, w = self._output
+        cmd = self.safety.active(self.clock.now())
+        return {
+            "state": self._state,
+            "health": {k: h.to_dict() for k, h in self._health.items()},
+            "drivers": dict(self.drivers.choice),
+            "pose": odom.pose.to_dict(),
+            "velocity": {"linear": v, "angular": w},
+            "command": None if cmd is None else {
+                "linear": cmd.linear, "angular": cmd.angular,
+                "remaining": max(0.0, cmd.deadline - self.clock.now()), "source": cmd.source},
+            "loop": self.loop.stats.to_dict(),
+            "estop": {"latched": self.safety.estop_reason is not None,
+                      "reason": self.safety.estop_reason},
+            "fault": self.safety.fault_reason,
+            "clock": {"time": self.clock.now(), "lockstep": not self.clock.realtime},
+        }
+
+    # -- the loop (loop thread only) --------------------------------------------
+    def _tick(self, now: float) -> None:
+        dt = self.loop.period if self._last_now is None else now - self._last_now
+        self._last_now = now
+        self.watchdog.kick()
+        self._read_odometry()
+        if now >= self._next_health:
+            self._next_health = now + self._health_period
+            self._poll_health()
+        v, w = self.safety.output(now, dt)
+        cmd = self.safety.active(now)
+        deadline = now + 2 * self.loop.period
+        if cmd is not None:
+            deadline = min(deadline, cmd.deadline)
+        try:
+            self.drivers["base"].set_velocity(v, w, deadline)
+            self._output = (v, w)
+        except Exception as exc:
+            self._fault("base", f"command failed: {exc}")
+        self._update_state(now)
+        for hook in self.tick_hooks:
+            hook(now)
+
+    def _read_odometry(self) -> None:
+        try:
+            odom = self.drivers["base"].odometry()
+        except Exception as exc:
+            self._fault("base", f"odometry read failed: {exc}")
+            return
+        values = (odom.pose.x, odom.pose.y, odom.pose.theta, odom.linear, odom.angular, odom.stamp)
+        if not all(isinstance(x, (int, float)) and math.isfinite(x) for x in values):
+            self._fault("base", f"odometry is not finite: {odom}")
+            return
+        self._odom = odom
+
+    def _poll_health(self) -> None:
+        for kind, device in self.drivers.devices.items():
+            try:
+                health = device.health()
+            except Exception as exc:
+                health = Health(HealthState.FAULT, f"health() raised: {exc}")
+            previous = self._health[kind]
+            if health != previous:
+                self._health[kind] = health
+                self.events.publish("health", device=kind, **health.to_dict(),
+                                    previous=previous.state.value)
+            if health.state is HealthState.FAULT:
+                self._fault(kind, health.reason)
+
+    def _fault(self, device: str, reason: str) -> None:
+        """Anything unexpected stops the robot: latch a fault, stop the device, tell everyone."""
+        text = f"{device}: {reason}"
+        if self.safety.fault(text):
+            log.error("fault: %s; motion disabled until reset_estop", text)
+            self.drivers.stop_all()
+            self.events.publish("fault", device=device, reason=reason)
+
+    def _on_stall(self, silent: float) -> None:
+        self.drivers.stop_all()
+        reason = f"control loop stalled: no tick for {silent * 1000:.0f} ms"
+        if self.safety.fault(f"loop: {reason}"):
+            self.events.publish("fault", device="loop", reason=reason)
+        self._set_state("fault", reason)
+
+    def _update_state(self, now: float) -> None:
+        if self._stopping:
+            return
+        if self.safety.estop_reason is not None:
+            state, reason = "estop", self.safety.estop_reason
+        elif self.safety.fault_reason is not None:
+            state, reason = "fault", self.safety.fault_reason
+        elif self.safety.active(now) is not None or self._output != (0.0, 0.0):
+            state, reason = "moving", ""
+        else:
+            state, reason = "idle", ""
+        self._set_state(state, reason)
+
+    def _set_state(self, state: str, reason: str) -> None:
+        with self._state_lock:
+            previous = self._state
+            if previous == state:
+                return
+            self._state = state
+        self.events.publish("state", state=state, previous=previous, reason=reason)
