@@ -1,0 +1,72 @@
+"""Small pieces every fake device shares: the open/closed lifecycle and command checks.
+
+Drivers defend themselves even though the control loop's safety layer checks
+commands first: a fake that silently clamped an out-of-range target would hide
+exactly the caller bugs the fakes exist to catch.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from typing import Mapping
+
+from ...errors import CommandRejected, DriverError
+from ..types import Health, HealthState, JointLimit
+
+
+class Lifecycle:
+    """Open/closed bookkeeping plus the lock that serialises one device's state.
+
+    The lock is only ever held for a few arithmetic steps (never while waiting),
+    so ``health()`` and ``stop()`` taking it stay non-blocking in practice.
+    """
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.lock = threading.Lock()
+        self.is_open = False
+
+    def require_open(self) -> None:
+        """Raise DriverError unless the device is open (call with the lock held)."""
+        if not self.is_open:
+            raise DriverError(f"{self.label} is not open; call open() first")
+
+    def not_open_health(self) -> Health:
+        return Health(HealthState.FAULT, f"{self.label} is not open")
+
+
+def check_finite(label: str, what: str, value: float) -> float:
+    """``value`` as a float, or CommandRejected if it is not a finite number."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise CommandRejected(f"{label}: {what} must be a finite number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise CommandRejected(f"{label}: {what} must be a finite number, got {value!r}")
+    return v
+
+
+def check_joint(label: str, name: str, value: float, limit: JointLimit, unit: str = "rad") -> float:
+    """A finite ``value`` inside ``limit``, or CommandRejected naming joint, value and range."""
+    v = check_finite(label, f"joint '{name}' target", value)
+    if not limit.contains(v):
+        raise CommandRejected(
+            f"{label}: joint '{name}' target {v:.4f} {unit} is outside its limits "
+            f"[{limit.lower:.4f}, {limit.upper:.4f}] {unit}")
+    return v
+
+
+def check_targets(label: str, targets: Mapping[str, float],
+                  limits: Mapping[str, JointLimit]) -> dict[str, float]:
+    """Every target checked against its joint's limit; unknown joint names are rejected."""
+    unknown = [n for n in targets if n not in limits]
+    if unknown:
+        raise CommandRejected(f"{label}: unknown joint(s) {', '.join(map(repr, unknown))}; "
+                              f"joints are: {', '.join(limits)}")
+    return {n: check_joint(label, n, v, limits[n]) for n, v in targets.items()}
+
+
+def worst(*healths: Health) -> Health:
+    """The most severe of several healths (the first one on ties)."""
+    return max(healths, key=lambda h: h.state.severity)

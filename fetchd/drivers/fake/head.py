@@ -1,0 +1,86 @@
+"""FakeHead: a pan/tilt head whose servos slew at their top speed to the target.
+
+Limits follow a LoCoBot-style Dynamixel head: pan +/-90 deg, tilt -90 deg (looking
+straight down) to +75 deg. Out-of-range or non-finite targets are refused with
+CommandRejected before anything moves. At the deadline the head holds wherever
+it has got to, like a servo whose goal is reset to its present position.
+
+The fake camera is mounted at a fixed pose; moving this head does not move its
+view (the simulator couples the two).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+from ...clock import Clock
+from ..interfaces import Head
+from ..types import Health, HeadState, JointLimit
+from .actuator import Actuator, Thresholds
+from .common import Lifecycle, check_finite, check_joint
+from .faults import FaultPlan, FaultSchedule
+from .track import ServoModel
+
+HEAD_LIMITS: dict[str, JointLimit] = {
+    "pan": JointLimit(-math.pi / 2, math.pi / 2, 3.0),
+    "tilt": JointLimit(-math.pi / 2, math.radians(75.0), 3.0),
+}
+
+
+class FakeHead(Head):
+    """Pan/tilt head: rate-limited tracking of the commanded angles."""
+
+    def __init__(self, clock: Clock, faults: FaultPlan | None = None,
+                 thresholds: Thresholds | None = None) -> None:
+        super().__init__(clock)
+        self._life = Lifecycle("fake head")
+        self._faults = FaultSchedule(faults)
+        speeds = [HEAD_LIMITS[n].max_velocity for n in ("pan", "tilt")]
+        self._act = Actuator(ServoModel(speeds), (0.0, 0.0), clock.now(), self._faults,
+                             name="head", feedback="joint state", thresholds=thresholds)
+
+    @property
+    def limits(self) -> Mapping[str, JointLimit]:
+        return dict(HEAD_LIMITS)
+
+    def open(self) -> None:
+        with self._life.lock:
+            if self._life.is_open:
+                return
+            now = self.clock.now()
+            self._act.reset(now)
+            self._faults.arm(now)
+            self._life.is_open = True
+
+    def close(self) -> None:
+        with self._life.lock:
+            if not self._life.is_open:
+                return
+            self._act.stop(self.clock.now())
+            self._faults.disarm()
+            self._life.is_open = False
+
+    def stop(self) -> None:
+        with self._life.lock:
+            self._act.stop(self.clock.now())
+
+    def set_target(self, pan: float, tilt: float, deadline: float) -> None:
+        p = check_joint("fake head", "pan", pan, HEAD_LIMITS["pan"])
+        t = check_joint("fake head", "tilt", tilt, HEAD_LIMITS["tilt"])
+        d = check_finite("fake head", "deadline", deadline)
+        with self._life.lock:
+            self._life.require_open()
+            self._act.command(self.clock.now(), (p, t), d)
+
+    def state(self) -> HeadState:
+        with self._life.lock:
+            self._life.require_open()
+            r = self._act.observe(self.clock.now())
+        return HeadState(r.state[0], r.state[1], r.stamp)
+
+    def health(self) -> Health:
+        with self._life.lock:
+            if not self._life.is_open:
+                return self._life.not_open_health()
+            return self._act.health(self.clock.now())
