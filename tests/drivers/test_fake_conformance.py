@@ -195,3 +195,33 @@ def test_read_timeout_waits_the_timeout_on_the_clock():
     assert camera.read(0.05).stamp == pytest.approx(0.1)
     with pytest.raises(ValueError):
         camera.read(math.nan)
+
+
+def test_concurrent_commands_stops_and_reads_never_corrupt_the_base():
+    """The control loop commands, the watchdog stops, the server reads: all at once."""
+    import threading
+
+    clock = ManualClock()
+    base = opened(FakeBase(clock))
+    errors = []
+
+    def hammer(fn):
+        try:
+            for _ in range(2000):
+                fn()
+        except Exception as exc:  # surfaced below; a thread's exception would otherwise vanish
+            errors.append(exc)
+
+    jobs = [lambda: base.set_velocity(0.2, 0.1, clock.now() + 0.5), base.stop,
+            lambda: base.odometry(), lambda: base.health(), lambda: clock.advance(0.001)]
+    threads = [threading.Thread(target=hammer, args=(job,)) for job in jobs]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=30.0)
+    assert not errors, errors
+    base.stop()
+    clock.advance(1.0)
+    odo = base.odometry()
+    assert all(math.isfinite(v) for v in (odo.pose.x, odo.pose.y, odo.pose.theta))
+    assert odo.linear == 0.0 and odo.stamp == clock.now()

@@ -63,7 +63,6 @@ class FakeCamera(Camera):
         self._pose_key = (float(height_m), float(tilt_deg))
         self._pose = _frozen(camera_pose(height_m, tilt_deg))
         self._images: tuple[np.ndarray, np.ndarray] | None = None
-        self._garbage_problem = ""
         self._t0 = 0.0
         self._last = -1  # index of the newest arrival returned by read
 
@@ -84,7 +83,6 @@ class FakeCamera(Camera):
             if self._images is None:
                 self._images = _floor_images(self._intr, self._pose_key)
                 self._good(0).validate()  # the template must be right, or nothing is
-                self._garbage_problem = self._problem(self._garbage(0))
             self._t0 = self.clock.now()
             self._faults.arm(self._t0)
             self._last = -1
@@ -150,8 +148,15 @@ class FakeCamera(Camera):
         return RGBDFrame(color[: color.shape[0] // 2], depth, self._intr,
                          np.full((4, 4), np.nan), self._capture_time(k), k)
 
-    @staticmethod
-    def _problem(frame: RGBDFrame) -> str:
+    def _problem(self, frame: RGBDFrame) -> str:
+        """Why ``frame`` is malformed ('' if it is not).
+
+        Frames built on the shared read-only template were validated once at open,
+        so only the stamp needs checking; anything else gets the full validate().
+        """
+        depth, color = self._images
+        if frame.color is color and frame.depth is depth and frame.camera_pose is self._pose:
+            return "" if math.isfinite(frame.stamp) else "stamp must be finite"
         try:
             frame.validate()
         except ValueError as exc:
@@ -207,10 +212,10 @@ class FakeCamera(Camera):
             if k < 0:
                 age, stamp = now - self._t0, None
             else:
-                if self._faults.mode == "garbage" and k >= self._first_faulty():
-                    return Health(HealthState.FAULT, f"camera delivers malformed frames: "
-                                  f"{self._garbage_problem}")
                 frame = self._content(k)
+                problem = self._problem(frame)
+                if problem:
+                    return Health(HealthState.FAULT, f"camera delivers malformed frames: {problem}")
                 age, stamp = now - frame.stamp, frame.stamp
             repeating = k >= 1 and self._content(k - 1).stamp == stamp
         at = f"t={stamp:.3f}" if stamp is not None else "open"
