@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -145,6 +146,50 @@ def test_watchdog_never_blocks_when_systemd_is_not_reading():
         assert len(nl.drain()) == sent
         assert n.ready()
         nl.wait_for("READY=1")
+
+
+# A daemon's notify life cycle in a separate process, the way the end-to-end test
+# uses the listener: READY, watchdog pings at half WATCHDOG_USEC, STOPPING on SIGTERM.
+NOTIFYING_CHILD = r"""
+import os, signal
+from fetchd.daemon.systemd import Notifier, watchdog_interval
+signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+n = Notifier.from_environ(unset=True)
+interval = watchdog_interval(unset=True)
+assert "NOTIFY_SOCKET" not in os.environ and "WATCHDOG_USEC" not in os.environ
+n.ready("ping every %.2f s" % (interval / 2))
+n.watchdog()
+signal.sigwait({signal.SIGTERM})
+n.stopping()
+"""
+
+
+def test_child_process_life_cycle_and_credentials():
+    with NotifyListener() as nl:
+        proc = subprocess.Popen([sys.executable, "-c", NOTIFYING_CHILD],
+                                env=nl.env(WATCHDOG_USEC="2000000"), stderr=subprocess.PIPE)
+        try:
+            ready = nl.wait_for("READY=1", timeout=30)
+            assert ready["STATUS"] == "ping every 1.00 s"
+            assert ready.pid == proc.pid and ready.uid == os.getuid()
+            assert nl.wait_for("WATCHDOG=1", timeout=10).pid == proc.pid
+            nl.assert_none("STOPPING=1")
+            proc.send_signal(signal.SIGTERM)
+            assert nl.wait_for("STOPPING=1", timeout=10).pid == proc.pid
+            assert proc.wait(timeout=10) == 0, proc.stderr.read()
+            assert nl.count("READY=1") == 1
+        finally:
+            proc.kill()
+            proc.wait()
+
+
+def test_wait_for_times_out_with_what_it_saw():
+    with NotifyListener() as nl, Notifier(nl.address) as n:
+        n.status("IDLE")
+        t0 = time.monotonic()
+        with pytest.raises(TimeoutError, match=r"READY=1.*received: \[b'STATUS=IDLE'\]"):
+            nl.wait_for("READY=1", timeout=0.2)
+        assert 0.2 <= time.monotonic() - t0 < 5
 
 
 # -- watchdog environment ---------------------------------------------------------------------
