@@ -169,7 +169,7 @@ class Notifier:
 
     @property
     def address(self) -> str | None:
-        """The ``$NOTIFY_SOCKET`` value this notifier sends to (None when disabled)."""
+        """The ``$NOTIFY_SOCKET`` value given (None for a notifier created disabled)."""
         return self._address_text
 
     # -- the messages fetchd sends ---------------------------------------------------------
@@ -186,13 +186,14 @@ class Notifier:
             fields.append("STATUS=" + _one_line(status))
         return self.notify(*fields, wait=True)
 
-    def status(self, text: str) -> bool:
+    def status(self, text: str, *, wait: bool = True) -> bool:
         """``STATUS=text``: a one-line state shown by ``systemctl status``.
 
         Newlines would start a new assignment (and could forge ``READY=1``), so
-        they are replaced by spaces.
+        they are replaced by spaces. Pass ``wait=False`` when calling from the
+        control loop's thread.
         """
-        return self.notify("STATUS=" + _one_line(text), wait=True)
+        return self.notify("STATUS=" + _one_line(text), wait=wait)
 
     def watchdog(self) -> bool:
         """``WATCHDOG=1``: the service is alive. Never blocks (safe on the loop thread).
