@@ -118,6 +118,7 @@ def test_service_keys():
         "DevicePolicy": "closed", "CapabilityBoundingSet": "", "AmbientCapabilities": "",
     }
     assert {k: svc.get(k) for k in expected} == expected
+    assert s["Install"]["WantedBy"] == "multi-user.target" and s["Install"]["Also"] == "fetchd.socket"
     assert set(svc["SupplementaryGroups"].split()) == {"dialout", "video", "plugdev"}
     assert set(svc["RestrictAddressFamilies"].split()) == {"AF_UNIX", "AF_CAN", "AF_NETLINK"}
     assert "PYTHONUNBUFFERED=1" in " ".join(values(SERVICE, "Service", "Environment")).split()
