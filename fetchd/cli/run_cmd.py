@@ -1,0 +1,111 @@
+"""``fetchd run`` (the daemon), ``fetchd check-config`` and ``fetchd drivers``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+
+from .. import config as config_mod
+from ..drivers import registry
+from ..errors import FetchdError
+from .commands import command
+
+log = logging.getLogger("fetchd")
+
+
+def _run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="PATH", help="TOML config file (default: built-in defaults)")
+    p.add_argument("--driver", metavar="NAME", help="use this driver for every device")
+    p.add_argument("--socket", metavar="PATH", help="Unix socket path (overrides daemon.socket)")
+    p.add_argument("--log-level", choices=config_mod.LOG_LEVELS, help="override daemon.log_level")
+
+
+def overrides_from_args(args: argparse.Namespace) -> dict:
+    """Command-line flags as a config overlay (validated like a file)."""
+    over: dict = {}
+    if getattr(args, "driver", None):
+        over["drivers"] = {"default": args.driver, "camera": "", "base": "", "head": "", "arm": ""}
+    if getattr(args, "socket", None):
+        over.setdefault("daemon", {})["socket"] = args.socket
+    if getattr(args, "log_level", None):
+        over.setdefault("daemon", {})["log_level"] = args.log_level
+    return over
+
+
+@command("run", "run the daemon in the foreground (what systemd starts)", _run_args)
+def run(args: argparse.Namespace) -> int:
+    from ..daemon.app import Daemon
+    from ..daemon.logs import setup_logging
+    from ..daemon.systemd import activation_socket
+
+    try:
+        cfg = config_mod.load(args.config, overrides_from_args(args))
+    except FetchdError as exc:
+        print(f"fetchd: {exc}", file=sys.stderr)
+        return 2
+    setup_logging(cfg["daemon"]["log_level"])
+    stop = threading.Event()
+
+    def on_signal(signum, _frame):
+        log.info("received %s; shutting down", signal.Signals(signum).name)
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        listen_socket = activation_socket()
+    except FetchdError as exc:
+        log.error("%s", exc)
+        return 1
+    daemon = Daemon(cfg, listen_socket=listen_socket)
+    try:
+        daemon.start()
+    except FetchdError as exc:
+        log.error("start-up failed: %s", exc)
+        return 1
+    try:
+        while not stop.wait(0.5):
+            if daemon.robot is not None and not daemon.robot.loop.running:
+                log.error("control loop ended unexpectedly: %s", daemon.robot.loop.error)
+                return_code = 1
+                break
+        else:
+            return_code = 0
+    finally:
+        daemon.shutdown()
+    return return_code
+
+
+def _check_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("path", help="TOML config file to validate")
+
+
+@command("check-config", "validate a config file and print the effective config", _check_args)
+def check_config(args: argparse.Namespace) -> int:
+    try:
+        cfg = config_mod.load(args.path)
+        registry.driver_choice(cfg)
+        for kind, name in registry.driver_choice(cfg).items():
+            registry.load_provider_class(name)
+    except FetchdError as exc:
+        print(f"fetchd: {exc}", file=sys.stderr)
+        return 2
+    print(f"# {args.path}: valid; effective config follows")
+    print(config_mod.to_toml(cfg))
+    return 0
+
+
+@command("drivers", "list the known drivers")
+def drivers(args: argparse.Namespace) -> int:
+    for name, summary in sorted(registry.available().items()):
+        print(f"{name:12s} {summary}")
+    return 0
+
+
+@command("config-defaults", "print the built-in default config, documented (this is etc/fetchd.toml)")
+def config_defaults(args: argparse.Namespace) -> int:
+    print(config_mod.HEADER + config_mod.to_toml(config_mod.defaults()), end="")
+    return 0

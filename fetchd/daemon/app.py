@@ -1,0 +1,129 @@
+"""The daemon's lifecycle: open drivers, run the loop, serve the socket, shut down cleanly.
+
+Start-up order matters for safety and for systemd: drivers are opened first
+(a failure there aborts start-up with the driver's own message and nothing
+moves), then the control loop and stall watchdog start, and only after the
+loop's first tick does the socket accept commands and READY=1 go to systemd.
+Shutdown reverses it: STOPPING=1, zero command, loop stopped, socket closed,
+drivers closed; all bounded so SIGTERM exits within two seconds.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+import threading
+from typing import Any, Mapping
+
+from ..clock import Clock, MonotonicClock
+from ..drivers.registry import DriverSet
+from ..errors import FetchdError
+from ..events import EventBus
+from ..control.robot import Robot
+from .methods import MethodTable, robot_methods
+from .server import RpcServer
+from .systemd import Notifier, watchdog_interval
+
+log = logging.getLogger(__name__)
+
+START_TIMEOUT = 5.0  # seconds of wall time for the loop's first tick after the drivers open
+
+
+class Daemon:
+    """One fetchd process: drivers + robot + socket server + systemd notifications."""
+
+    def __init__(self, config: Mapping[str, Any], *, clock: Clock | None = None,
+                 notifier: Notifier | None = None, listen_socket: socket.socket | None = None,
+                 wall_clock: Clock | None = None) -> None:
+        self.config = config
+        self.events = EventBus()
+        self.notifier = notifier if notifier is not None else Notifier.from_environ(unset=True)
+        self._clock = clock
+        self._wall = wall_clock or MonotonicClock()
+        self._listen_socket = listen_socket
+        self.drivers: DriverSet | None = None
+        self.robot: Robot | None = None
+        self.server: RpcServer | None = None
+        self.methods = MethodTable()
+        self._stats_stop = threading.Event()
+        self._stats_thread: threading.Thread | None = None
+        self._unsubscribe = None
+        self._closed = False
+
+    # -- start ---------------------------------------------------------------
+    def start(self) -> None:
+        """Bring the daemon up; raises FetchdError (after cleaning up) if anything fails."""
+        try:
+            self._start()
+        except BaseException:
+            self.shutdown()
+            raise
+
+    def _start(self) -> None:
+        self.drivers = DriverSet(self.config, self._clock)
+        log.info("drivers: %s", ", ".join(f"{k}={v}" for k, v in self.drivers.choice.items()))
+        self.drivers.open()
+        self.robot = Robot(self.config, self.drivers, self.events, wall_clock=self._wall)
+        interval = watchdog_interval(unset=True)
+        if interval:
+            self.robot.tick_hooks.append(self._make_watchdog_pinger(interval / 2.0))
+        self._unsubscribe = self.events.subscribe(self._on_event)
+        self.robot.start()
+        if not self.robot.wait_running(START_TIMEOUT):
+            raise FetchdError(f"the control loop did not tick within {START_TIMEOUT} s of start-up"
+                              + (f": {self.robot.loop.error}" if self.robot.loop.error else ""))
+        robot_methods(self.robot, self.methods)
+        for name, func in self.drivers.rpc_methods().items():
+            self.methods.register(name, func)
+        self.server = RpcServer(self.config, self.methods, self.events,
+                                listen_socket=self._listen_socket)
+        self.server.start()
+        self._stats_thread = threading.Thread(target=self._publish_stats, name="fetchd-stats",
+                                              daemon=True)
+        self._stats_thread.start()
+        self.notifier.status(f"state: {self.robot.state}")
+        self.notifier.ready()
+        log.info("fetchd ready on %s (loop %.0f Hz)", self.server.address,
+                 self.config["control"]["rate_hz"])
+
+    def _make_watchdog_pinger(self, every: float):
+        """WATCHDOG=1 from the loop thread itself, so only a ticking loop keeps systemd happy."""
+        last = [-float("inf")]
+
+        def ping(_now: float) -> None:
+            t = self._wall.now()
+            if t - last[0] >= every:
+                last[0] = t
+                self.notifier.watchdog()
+        return ping
+
+    def _on_event(self, event: dict) -> None:
+        if event.get("kind") == "state":
+            reason = event.get("reason") or ""
+            self.notifier.status(f"state: {event['state']}" + (f" ({reason})" if reason else ""))
+
+    def _publish_stats(self) -> None:
+        interval = self.config["daemon"]["event_interval"]
+        while not self._stats_stop.wait(interval):
+            if self.robot is not None:
+                self.events.publish("loop", **self.robot.loop.stats.to_dict())
+
+    # -- stop ----------------------------------------------------------------
+    def shutdown(self) -> None:
+        """Idempotent, bounded shutdown: STOPPING=1, zero, loop, socket, drivers."""
+        if self._closed:
+            return
+        self._closed = True
+        self.notifier.stopping()
+        self._stats_stop.set()
+        if self.robot is not None:
+            self.robot.shutdown()
+        if self.server is not None:
+            self.server.stop()
+        if self.drivers is not None:
+            self.drivers.close()
+        if self._unsubscribe is not None:
+            self._unsubscribe()
+        if self._stats_thread is not None:
+            self._stats_thread.join(1.0)
+        log.info("fetchd stopped")
