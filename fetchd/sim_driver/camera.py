@@ -1,0 +1,203 @@
+"""The simulated RGB-D camera: a RealSense D435-like view rendered by pybullet's tiny renderer.
+
+* 640×480 colour with fx = fy = 614 px (scaled with width), depth registered
+  to colour by construction (one render gives both), linearised from the
+  depth buffer with the projection's near/far planes, NaN outside 0.2–10 m.
+* Frames come at ``camera_rate_hz`` of *sim* time. ``read(timeout)`` runs on
+  the caller's thread (never the control loop's): it registers a capture hold
+  with the clock, waits until sim time reaches the next frame time, renders
+  under the pybullet lock, releases the hold. The render therefore happens at
+  exactly the first physics step at or after the frame time, whatever the
+  threads do, and the stamp is that step's time. Frames are rendered lazily:
+  a reader that falls behind gets the next frame, not a backlog.
+* ``camera_pose`` comes from the head's *measured* joint angles
+  (:func:`~.robot_model.camera_in_base`); the render itself uses the camera
+  link's true pose, so the two differ only by what a real robot's would.
+
+Fault knobs (``[sim]``, off by default): ``depth_noise_std`` (Gaussian, std
+``σ·z²`` with σ at 1 m — stereo depth error grows with range squared),
+``misregistration_px`` (depth shifted right of colour by N px; the columns it
+uncovers are NaN), ``camera_latency_ms`` (a frame captured at t is delivered
+at t + latency, stamped t with the pose at t — the stamp tells the truth, the
+frame lags), ``drop_frame_prob`` (a frame is lost with this probability; the
+reader gets the next one). All random draws come from a generator seeded by
+``sim.seed``, so a faulty run is reproducible.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import threading
+
+import numpy as np
+import pybullet as p
+
+from ..drivers.interfaces import Camera
+from ..drivers.types import Intrinsics, RGBDFrame
+from ..errors import DriverError, DriverTimeout
+from . import robot_model as rm
+from .device_base import SimDevice
+from .engine import Simulation
+
+NEAR, FAR = 0.05, 12.0          # render clip planes, metres
+DEPTH_MIN, DEPTH_MAX = 0.2, 10.0  # the D435's valid depth range
+LIGHT_DIRECTION = (0.4, 0.3, 1.0)
+SEGMENTATION_KEEP = 8            # frames whose masks stay available to the ground-truth detector
+
+
+def projection_matrix(intr: Intrinsics, near: float = NEAR, far: float = FAR) -> list[float]:
+    """OpenGL projection (column-major) reproducing pinhole ``intr`` in pybullet's pixel grid.
+
+    pybullet samples pixel (i, j) at NDC x = (2i + 1)/w − 1, y = 1 − (2j + 1)/h,
+    so the principal point (cx, cy) maps to NDC (2cx + 1)/w − 1, 1 − (2cy + 1)/h.
+    """
+    w, h = intr.width, intr.height
+    m = np.zeros((4, 4))
+    m[0, 0] = 2 * intr.fx / w
+    m[1, 1] = 2 * intr.fy / h
+    m[0, 2] = 1 - (2 * intr.cx + 1) / w
+    m[1, 2] = (2 * intr.cy + 1) / h - 1
+    m[2, 2] = -(far + near) / (far - near)
+    m[2, 3] = -2 * far * near / (far - near)
+    m[3, 2] = -1.0
+    return m.T.reshape(-1).tolist()
+
+
+def view_matrix(cam_world: np.ndarray) -> list[float]:
+    """OpenGL view matrix (column-major) for a camera optical frame (x right, y down, z forward)."""
+    gl_from_optical = np.diag([1.0, -1.0, -1.0, 1.0])
+    view = gl_from_optical @ np.linalg.inv(cam_world)
+    return view.T.reshape(-1).tolist()
+
+
+def linearise_depth(buf: np.ndarray, near: float = NEAR, far: float = FAR) -> np.ndarray:
+    """Depth-buffer values in [0, 1] → z distance along the optical axis, metres."""
+    return (far * near / (far - (far - near) * buf)).astype(np.float32)
+
+
+class SimCamera(SimDevice, Camera):
+    """A :class:`~fetchd.drivers.interfaces.Camera` rendering the simulated head camera."""
+
+    def __init__(self, sim: Simulation, clock) -> None:
+        Camera.__init__(self, clock)
+        self._init_sim(sim)
+        prm = sim.params
+        self._intr = rm.camera_intrinsics(prm.camera_width, prm.camera_height)
+        self._proj = projection_matrix(self._intr)
+        self._period = 1.0 / prm.camera_rate_hz
+        self._latency = prm.camera_latency_ms / 1000.0
+        self._rng = np.random.Generator(np.random.PCG64(prm.seed * 31 + 11))
+        self._next_k = 0
+        self._seq = 0
+        self._queue: collections.deque = collections.deque(maxlen=64)   # (deliver_at, frame)
+        self._read_lock = threading.Lock()
+        self.keep_segmentation = False
+        self._masks: collections.OrderedDict[int, np.ndarray] = collections.OrderedDict()
+        self.frames_rendered = 0
+        self.frames_dropped = 0
+
+    @property
+    def intrinsics(self) -> Intrinsics:
+        return self._intr
+
+    def open(self) -> None:
+        self._open_common()
+        self._next_k = max(self._next_k, math.ceil(self.clock.now() / self._period - 1e-9))
+
+    def close(self) -> None:
+        self._close_common()
+
+    # -- reading -------------------------------------------------------------------------
+    def read(self, timeout: float) -> RGBDFrame:
+        if not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout >= 0):
+            raise DriverError(f"sim camera: timeout must be a finite number >= 0, got {timeout!r}")
+        with self._read_lock:
+            self._require_open()
+            give_up = self.clock.now() + timeout
+            while True:
+                now = self.clock.now()
+                if self._queue and self._queue[0][0] <= now + 1e-9:
+                    return self._queue.popleft()[1]
+                self._next_k = max(self._next_k, math.ceil(now / self._period - 1e-9))
+                capture_at = self._next_k * self._period
+                deliver_at = self._queue[0][0] if self._queue else math.inf
+                event = min(capture_at, deliver_at)
+                if event > give_up + 1e-9:
+                    self.clock.wait_until(give_up)
+                    raise DriverTimeout(f"sim camera: no frame within {timeout:.3f} s of sim time")
+                if deliver_at <= capture_at:
+                    if not self.clock.wait_until(deliver_at):
+                        raise DriverTimeout("sim camera: the sim clock stopped advancing")
+                    continue
+                self._next_k += 1
+                if self._drop():
+                    if not self.clock.wait_until(capture_at):
+                        raise DriverTimeout("sim camera: the sim clock stopped advancing")
+                    continue
+                frame = self._capture_at(capture_at)
+                self._queue.append((frame.stamp + self._latency, frame))
+
+    def _drop(self) -> bool:
+        prob = self.sim.params.drop_frame_prob
+        if prob > 0.0 and self._rng.uniform() < prob:
+            self.frames_dropped += 1
+            return True
+        return False
+
+    def _capture_at(self, t: float) -> RGBDFrame:
+        self.clock.add_hold(t)
+        try:
+            if not self.clock.wait_until(t):
+                raise DriverTimeout("sim camera: the sim clock stopped advancing")
+            return self._render()
+        finally:
+            self.clock.release_hold(t)
+
+    def _render(self) -> RGBDFrame:
+        sim, intr = self.sim, self._intr
+        with sim.lock:
+            if sim.closed:
+                raise DriverError("sim camera: the simulation is closed")
+            stamp = self.clock.now()
+            (pan, _, _), (tilt, _, _) = sim.joint_states(("head_pan", "head_tilt"))
+            cam_world = sim.link_world("camera_link")
+            cam_world[:3, :3] = cam_world[:3, :3] @ rm.OPTICAL_IN_LINK
+            flags = 0 if self.keep_segmentation else p.ER_NO_SEGMENTATION_MASK
+            _, _, rgba, depth_buf, seg = p.getCameraImage(
+                intr.width, intr.height, view_matrix(cam_world), self._proj,
+                shadow=0, lightDirection=LIGHT_DIRECTION, lightAmbientCoeff=0.55,
+                lightDiffuseCoeff=0.5, lightSpecularCoeff=0.05,
+                renderer=p.ER_TINY_RENDERER, flags=flags, physicsClientId=sim.cid)
+        self.frames_rendered += 1
+        color = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)[:, :, :3])
+        depth = linearise_depth(np.asarray(depth_buf, dtype=np.float32).reshape(intr.height, intr.width))
+        depth = self._apply_depth_faults(depth)
+        depth[(depth < DEPTH_MIN) | (depth > DEPTH_MAX)] = np.nan
+        self._seq += 1
+        if self.keep_segmentation:
+            self._masks[self._seq] = np.asarray(seg, dtype=np.int32).reshape(intr.height, intr.width)
+            while len(self._masks) > SEGMENTATION_KEEP:
+                self._masks.popitem(last=False)
+        pose = rm.camera_in_base(float(pan), float(tilt))
+        return RGBDFrame(color, depth, intr, pose, stamp, self._seq)
+
+    def _apply_depth_faults(self, depth: np.ndarray) -> np.ndarray:
+        prm = self.sim.params
+        if prm.depth_noise_std > 0.0:
+            depth = depth + (self._rng.standard_normal(depth.shape) * prm.depth_noise_std
+                             * depth.astype(np.float64) ** 2).astype(np.float32)
+            np.maximum(depth, 0.0, out=depth)
+        shift = prm.misregistration_px
+        if shift:
+            moved = np.full_like(depth, np.nan)
+            if shift > 0:
+                moved[:, shift:] = depth[:, :-shift]
+            else:
+                moved[:, :shift] = depth[:, -shift:]
+            depth = moved
+        return depth
+
+    def segmentation(self, seq: int) -> np.ndarray | None:
+        """The body-id mask rendered with frame ``seq`` (only while ``keep_segmentation`` is on)."""
+        return self._masks.get(seq)

@@ -1,0 +1,200 @@
+"""The simulation: one pybullet client holding the world and the robot.
+
+:class:`Simulation` owns the pybullet connection, the generated assets, the
+robot body and the :class:`~.sim_clock.SimClock`. Devices register *pre-step*
+hooks (apply motor commands, enforce command deadlines) and *post-step* hooks
+(integrate odometry from the wheel encoders); the clock calls :meth:`_step`
+once per physics step.
+
+Thread safety: pybullet is not thread-safe, so every pybullet call in the
+simulator is made while holding :attr:`Simulation.lock` (a re-entrant lock).
+The clock takes it for each physics step; devices take it for each query,
+command and render. Hooks run inside the step, already under the lock.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import shutil
+import tempfile
+import threading
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pybullet as p
+
+from . import robot_model as rm
+from .params import SimParams
+from .sim_clock import SimClock
+from .world_build import BuiltWorld, WorldBuilder
+from .world_spec import WorldSpec, make_world
+
+log = logging.getLogger(__name__)
+
+#: the arm's folded pose at start: compact and below the camera's view
+REST_POSE = {"waist": 0.0, "shoulder": -1.85, "elbow": 1.55, "wrist_pitch": 0.8, "wrist_roll": 0.0}
+SETTLE_STEPS = 120
+
+
+class Simulation:
+    """A pybullet world with the robot in it, stepped by its :class:`SimClock`."""
+
+    def __init__(self, params: SimParams, spec: WorldSpec | None = None) -> None:
+        self.params = params
+        self.lock = threading.RLock()
+        self._pre: list[Callable[[float], None]] = []
+        self._post: list[Callable[[float], None]] = []
+        self.rng = np.random.Generator(np.random.PCG64(params.seed + 7919))
+        self.asset_dir = Path(tempfile.mkdtemp(prefix="fetchd-sim-"))
+        self.closed = False
+        mode = p.GUI if params.gui else p.DIRECT
+        with self.lock:
+            self.cid = p.connect(mode)
+            if self.cid < 0:
+                raise RuntimeError("pybullet could not connect (GUI needs a display)")
+            try:
+                self._setup(spec)
+            except BaseException:
+                self.close()
+                raise
+        self.clock = SimClock(params.physics_hz, self.lock, self._step, pace_realtime=params.realtime)
+        log.info("sim: world %s (seed %d), %d objects, %d people, %d bins; physics %.0f Hz%s",
+                 self.spec.name, self.spec.seed, len(self.world.objects), len(self.world.people),
+                 len(self.world.bins), params.physics_hz,
+                 f"; FAULTS: {', '.join(params.faults_active)}" if params.faults_active else "")
+
+    def _setup(self, spec: WorldSpec | None) -> None:
+        cid = self.cid
+        p.resetSimulation(physicsClientId=cid)
+        p.setGravity(0, 0, -9.81, physicsClientId=cid)
+        p.setTimeStep(1.0 / self.params.physics_hz, physicsClientId=cid)
+        p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=cid)
+        if self.params.gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=cid)
+        self.spec = spec or make_world(self.params.world, self.params.seed, self.params.tag_ids)
+        self.world: BuiltWorld = WorldBuilder(cid, self.asset_dir).build(self.spec)
+        urdf_path = self.asset_dir / "fetchd_locobot.urdf"
+        urdf_path.write_text(rm.urdf())
+        x, y, th = self.spec.robot_start
+        self.robot = p.loadURDF(str(urdf_path), (x, y, 0.0), p.getQuaternionFromEuler((0, 0, th)),
+                                flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+        self.world.labels[self.robot] = ("robot", "")
+        self.joints: dict[str, int] = {}
+        self.links: dict[str, int] = {}
+        for j in range(p.getNumJoints(self.robot, physicsClientId=cid)):
+            info = p.getJointInfo(self.robot, j, physicsClientId=cid)
+            self.joints[info[1].decode()] = j
+            self.links[info[12].decode()] = j
+        for name in ("wheel_left_joint", "wheel_right_joint"):
+            p.changeDynamics(self.robot, self.joints[name], lateralFriction=1.2, spinningFriction=0.0,
+                             rollingFriction=0.0, physicsClientId=cid)
+        for name in ("caster_front", "caster_back"):
+            p.changeDynamics(self.robot, self.links[name], lateralFriction=0.0, spinningFriction=0.0,
+                             rollingFriction=0.0, physicsClientId=cid)
+        for name in ("finger_left", "finger_right"):
+            p.changeDynamics(self.robot, self.links[name], lateralFriction=rm.FINGER_FRICTION,
+                             spinningFriction=0.01, frictionAnchor=1, physicsClientId=cid)
+        initial = dict(REST_POSE, finger_left_joint=rm.FINGER_LIMIT.upper, finger_right_joint=rm.FINGER_LIMIT.upper,
+                       head_pan=0.0, head_tilt=0.0)
+        for name, q in initial.items():
+            p.resetJointState(self.robot, self.joints[name], q, physicsClientId=cid)
+        for name in ("wheel_left_joint", "wheel_right_joint"):
+            p.setJointMotorControl2(self.robot, self.joints[name], p.VELOCITY_CONTROL, targetVelocity=0.0,
+                                    force=rm.WHEEL_MAX_TORQUE, physicsClientId=cid)
+        for name, q in initial.items():
+            self.position_motor(name, q)
+        for _ in range(SETTLE_STEPS):   # let objects settle before time starts; not sim time
+            p.stepSimulation(physicsClientId=cid)
+
+    # -- motors (callers hold the lock) ------------------------------------------------------
+    def position_motor(self, joint: str, target: float) -> None:
+        """Drive a joint to ``target`` through its position motor at its speed and force limits."""
+        limit, force = _joint_limit_force(joint)
+        p.setJointMotorControl2(self.robot, self.joints[joint], p.POSITION_CONTROL, targetPosition=target,
+                                maxVelocity=limit.max_velocity, force=force, positionGain=0.3,
+                                velocityGain=1.0, physicsClientId=self.cid)
+
+    def joint_states(self, names) -> list[tuple[float, float, float]]:
+        """(position, velocity, applied effort) of the named joints."""
+        with self.lock:
+            states = p.getJointStates(self.robot, [self.joints[n] for n in names], physicsClientId=self.cid)
+        return [(s[0], s[1], s[3]) for s in states]
+
+    # -- stepping ----------------------------------------------------------------------------
+    def add_pre_step(self, fn: Callable[[float], None]) -> None:
+        self._pre.append(fn)
+
+    def add_post_step(self, fn: Callable[[float], None]) -> None:
+        self._post.append(fn)
+
+    def _step(self) -> None:
+        """One physics step; called by the clock with the lock held."""
+        now = self.clock.now()
+        for fn in self._pre:
+            fn(now)
+        p.stepSimulation(physicsClientId=self.cid)
+        after = now + self.clock.dt
+        for fn in self._post:
+            fn(after)
+
+    # -- poses -------------------------------------------------------------------------------
+    def body_pose(self, uid: int) -> tuple[np.ndarray, np.ndarray]:
+        with self.lock:
+            pos, orn = p.getBasePositionAndOrientation(uid, physicsClientId=self.cid)
+        return np.array(pos), np.array(orn)
+
+    def robot_pose2d(self) -> tuple[float, float, float]:
+        pos, orn = self.body_pose(self.robot)
+        yaw = p.getEulerFromQuaternion(orn)[2]
+        return float(pos[0]), float(pos[1]), float(yaw)
+
+    def link_world(self, link: str) -> np.ndarray:
+        """4×4 world transform of a robot link's frame (ground truth)."""
+        with self.lock:
+            st = p.getLinkState(self.robot, self.links[link], computeForwardKinematics=True,
+                                physicsClientId=self.cid)
+        m = np.eye(4)
+        m[:3, :3] = np.array(p.getMatrixFromQuaternion(st[5])).reshape(3, 3)
+        m[:3, 3] = st[4]
+        return m
+
+    def robot_world(self) -> np.ndarray:
+        """4×4 world transform of the base frame (ground truth)."""
+        pos, orn = self.body_pose(self.robot)
+        m = np.eye(4)
+        m[:3, :3] = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        m[:3, 3] = pos
+        return m
+
+    def close(self) -> None:
+        """Disconnect pybullet and delete the generated assets; idempotent."""
+        with self.lock:
+            if self.closed:
+                return
+            self.closed = True
+            clock = getattr(self, "clock", None)
+            if clock is not None:
+                clock.close()
+            try:
+                p.disconnect(physicsClientId=self.cid)
+            except Exception:  # already gone (e.g. the GUI window was closed)
+                log.debug("sim: pybullet client %s already disconnected", self.cid)
+        shutil.rmtree(self.asset_dir, ignore_errors=True)
+
+
+def _joint_limit_force(joint: str):
+    if joint in rm.ARM_LIMITS:
+        return rm.ARM_LIMITS[joint], rm.ARM_TORQUES[joint]
+    if joint == "head_pan":
+        return rm.PAN_LIMIT, rm.HEAD_TORQUE
+    if joint == "head_tilt":
+        return rm.TILT_LIMIT, rm.HEAD_TORQUE
+    if joint in ("finger_left_joint", "finger_right_joint"):
+        return rm.FINGER_LIMIT, rm.FINGER_FORCE
+    raise KeyError(f"no position motor for joint {joint!r}")
+
+
+def wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi

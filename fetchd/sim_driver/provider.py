@@ -1,0 +1,85 @@
+"""``SimProvider``: the ``sim`` driver, one pybullet world behind all four device interfaces.
+
+Selected with ``[drivers] default = "sim"`` (or per device). The provider builds
+the :class:`~.engine.Simulation` on first use and imposes its lockstep
+:class:`~.sim_clock.SimClock` on the daemon (``clock()``), so the control loop's
+sleeping is what steps the world. It offers the socket method ``sim_truth``
+(ground truth for tests and benchmarks; nothing in the robot's logic reads it).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from typing import Any, Callable, Mapping
+
+from ..clock import Clock
+from ..drivers.interfaces import Device
+from ..drivers.registry import DriverProvider
+from ..errors import DriverUnavailable
+from .arm import SimArm
+from .base import SimBase
+from .camera import SimCamera
+from .engine import Simulation
+from .head import SimHead
+from .params import SimParams
+from .truth import GroundTruth
+
+log = logging.getLogger(__name__)
+
+_DEVICES = {"camera": SimCamera, "base": SimBase, "head": SimHead, "arm": SimArm}
+
+
+class SimProvider(DriverProvider):
+    """Builds simulated devices sharing one :class:`Simulation`."""
+
+    devices = frozenset(_DEVICES)
+
+    def __init__(self, config: Mapping[str, Any]) -> None:
+        super().__init__(config)
+        self.params = SimParams.from_config(config)
+        self._sim: Simulation | None = None
+        self._lock = threading.Lock()
+        self.created: dict[str, Device] = {}
+
+    @property
+    def sim(self) -> Simulation:
+        """The simulation, built on first use."""
+        with self._lock:
+            if self._sim is None:
+                self._sim = Simulation(self.params)
+            return self._sim
+
+    @property
+    def truth(self) -> GroundTruth:
+        return GroundTruth(self.sim)
+
+    def clock(self) -> Clock:
+        return self.sim.clock
+
+    def create(self, kind: str, clock: Clock) -> Device:
+        if kind not in _DEVICES:
+            raise DriverUnavailable(f"driver 'sim' cannot provide a {kind}; it provides: "
+                                    f"{', '.join(sorted(_DEVICES))}")
+        sim = self.sim
+        if clock is not sim.clock:
+            raise DriverUnavailable(
+                "driver 'sim' runs on its own lockstep clock; every device must be built with "
+                "SimProvider.clock() (the daemon does this when [drivers] choose 'sim')")
+        if kind in self.created:
+            return self.created[kind]
+        device = _DEVICES[kind](sim, clock)
+        self.created[kind] = device
+        return device
+
+    def rpc_methods(self) -> dict[str, Callable[[dict], Any]]:
+        return {"sim_truth": self._sim_truth}
+
+    def _sim_truth(self, params: dict | None = None) -> dict:
+        return self.truth.to_dict()
+
+    def close(self) -> None:
+        with self._lock:
+            sim, self._sim = self._sim, None
+        if sim is not None:
+            sim.close()

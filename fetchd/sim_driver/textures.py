@@ -1,0 +1,82 @@
+"""Textures for the simulated world: AprilTag bin markers and people's faces.
+
+AprilTags are drawn with OpenCV's aruco module (dictionary ``DICT_APRILTAG_36h11``,
+``generateImageMarker``) with a two-cell white quiet zone, so a real tag36h11
+detector reads the bins' ids.
+
+Faces are real photographs that ship inside PyPI packages, so the simulator
+works on a fresh machine without any file outside the installed packages:
+
+* ``astronaut`` — ``skimage.data.astronaut()`` from scikit-image: NASA portrait of
+  astronaut Eileen Collins; a work of the US federal government, public domain
+  (scikit-image's data README: "This image was downloaded from NASA and is in the
+  public domain").
+* ``grace_hopper`` — matplotlib's sample data ``grace_hopper.jpg``: US Navy
+  portrait of Commodore Grace M. Hopper; a work of the US federal government,
+  public domain (shipped in matplotlib's ``mpl-data/sample_data``).
+
+face_recognition tells these two apart (encoding distance about 0.70) and still
+recognises each at a 50 px face, which is what a person-delivery test needs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+FACES = ("astronaut", "grace_hopper")
+
+#: (row0, row1, col0, col1) crop of each photo around the head, hair included
+_FACE_CROPS = {"astronaut": (5, 255, 115, 330), "grace_hopper": (20, 370, 125, 425)}
+
+TAG_CELLS = 8          # tag36h11: 6×6 data cells inside a one-cell black border
+TAG_QUIET_CELLS = 2    # white margin on each side, in cells
+TAG_CELL_PX = 24
+
+
+def tag_image(tag_id: int) -> np.ndarray:
+    """An RGB tag36h11 marker with its white quiet zone (black square = 8/12 of the side)."""
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+    side = TAG_CELLS * TAG_CELL_PX
+    marker = cv2.aruco.generateImageMarker(dictionary, int(tag_id), side)
+    pad = TAG_QUIET_CELLS * TAG_CELL_PX
+    marker = cv2.copyMakeBorder(marker, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
+    return cv2.cvtColor(marker, cv2.COLOR_GRAY2RGB)
+
+
+def tag_fraction() -> float:
+    """Side of the black tag square as a fraction of the textured plate's side."""
+    return TAG_CELLS / (TAG_CELLS + 2 * TAG_QUIET_CELLS)
+
+
+def face_photo(name: str) -> np.ndarray:
+    """The RGB photo a person's face plate shows, cropped to the head."""
+    if name == "astronaut":
+        try:
+            from skimage import data
+        except ModuleNotFoundError as exc:
+            raise ModuleNotFoundError(
+                "the simulator's faces need scikit-image: pip install 'fetchd[sim]'", name=exc.name) from exc
+        img = np.asarray(data.astronaut())
+    elif name == "grace_hopper":
+        try:
+            from matplotlib import cbook
+        except ModuleNotFoundError as exc:
+            raise ModuleNotFoundError(
+                "the simulator's faces need matplotlib: pip install 'fetchd[sim]'", name=exc.name) from exc
+        with cbook.get_sample_data("grace_hopper.jpg") as fh:
+            buf = np.frombuffer(fh.read(), dtype=np.uint8)
+        img = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    else:
+        raise ValueError(f"unknown face {name!r}; known faces: {', '.join(FACES)}")
+    r0, r1, c0, c1 = _FACE_CROPS[name]
+    return np.ascontiguousarray(img[r0:r1, c0:c1, :3])
+
+
+def write_png(path: Path, rgb: np.ndarray) -> Path:
+    """Write an RGB array as PNG (pybullet's loadTexture reads files only)."""
+    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+        raise OSError(f"could not write texture {path}")
+    return path

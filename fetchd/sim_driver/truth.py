@@ -1,0 +1,91 @@
+"""Ground truth of the simulation, for tests and benchmarks only.
+
+The robot's own logic never reads this: it sees the world only through the
+driver interfaces (odometry, frames, joint states). Tests use it to measure
+how far those readings are from the truth; over the socket it is the
+``sim_truth`` method, present only when the sim driver is loaded.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+
+from .engine import Simulation
+
+
+class GroundTruth:
+    """Read-only access to true poses and contacts in a :class:`Simulation`."""
+
+    def __init__(self, sim: Simulation) -> None:
+        self.sim = sim
+
+    def robot_pose(self) -> tuple[float, float, float]:
+        """True (x, y, theta) of the base frame in the world."""
+        return self.sim.robot_pose2d()
+
+    def robot_world(self) -> np.ndarray:
+        """True 4×4 world transform of the base frame."""
+        return self.sim.robot_world()
+
+    def camera_world(self) -> np.ndarray:
+        """True 4×4 world transform of the camera's optical frame."""
+        from .robot_model import OPTICAL_IN_LINK
+        m = self.sim.link_world("camera_link")
+        m[:3, :3] = m[:3, :3] @ OPTICAL_IN_LINK
+        return m
+
+    def object_position(self, name: str) -> np.ndarray:
+        """True position of an object's frame (the centre of its footprint's base)."""
+        uid, _cls = self.sim.world.objects[name]
+        return self.sim.body_pose(uid)[0]
+
+    def object_center(self, name: str) -> np.ndarray:
+        """Centre of an object's axis-aligned bounding box in the world."""
+        uid, _cls = self.sim.world.objects[name]
+        with self.sim.lock:
+            lo, hi = p.getAABB(uid, physicsClientId=self.sim.cid)
+        return (np.array(lo) + np.array(hi)) / 2
+
+    def objects(self) -> list[dict]:
+        out = []
+        for name, (uid, cls) in self.sim.world.objects.items():
+            x, y, z = self.sim.body_pose(uid)[0]
+            out.append({"name": name, "class": cls, "x": float(x), "y": float(y), "z": float(z)})
+        return out
+
+    def people(self) -> list[dict]:
+        return [{"name": person.name, "face": person.face, "x": person.x, "y": person.y}
+                for person in self.sim.spec.people]
+
+    def bins(self) -> list[dict]:
+        return [{"name": b.name, "tag_id": b.tag_id, "x": b.x, "y": b.y} for b in self.sim.spec.bins]
+
+    def held(self) -> str | None:
+        """The object touched by both fingers and by nothing else but the robot, if any."""
+        sim = self.sim
+        left, right = sim.links["finger_left"], sim.links["finger_right"]
+        with sim.lock:
+            for name, (uid, _cls) in sim.world.objects.items():
+                contacts = p.getContactPoints(bodyA=uid, physicsClientId=sim.cid)
+                fingers = {c[4] for c in contacts if c[2] == sim.robot}
+                others = [c for c in contacts if c[2] != sim.robot]
+                if left in fingers and right in fingers and not others:
+                    return name
+        return None
+
+    def to_dict(self) -> dict:
+        """The ``sim_truth`` socket result: robot {x, y, theta}, objects [...], held."""
+        x, y, th = self.robot_pose()
+        return {"robot": {"x": x, "y": y, "theta": th}, "objects": self.objects(), "held": self.held(),
+                "people": self.people(), "bins": self.bins(), "time": self.sim.clock.now()}
+
+
+def relative_pose(start: tuple[float, float, float], end: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``end`` expressed in the frame of ``start`` (to compare truth with odometry)."""
+    dx, dy = end[0] - start[0], end[1] - start[1]
+    c, s = math.cos(start[2]), math.sin(start[2])
+    dth = (end[2] - start[2] + math.pi) % (2 * math.pi) - math.pi
+    return (c * dx + s * dy, -s * dx + c * dy, dth)

@@ -1,0 +1,349 @@
+"""World descriptions: the fixed ``home-1`` and homes generated from a seed.
+
+A :class:`WorldSpec` is plain data (no pybullet), so worlds can be compared for
+determinism, drawn top-down and built into physics by :mod:`.world_build`.
+Generation uses only ``numpy.random.Generator(PCG64(seed))`` and a fixed order
+of draws, so the same seed always yields the same world on every machine.
+
+Coordinates: metres, the world frame's origin at the house's south-west
+corner, z up. Every graspable object stands on the floor or on a table no
+higher than 0.45 m, away from walls, where the arm can reach it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+TARGET_CLASSES = ("cup", "banana", "bowl", "bottle")
+WALL_THICKNESS = 0.1
+WALL_HEIGHT = 2.0
+DOOR_WIDTH = 0.9
+MAX_EXTENT = 15.0
+TABLE_MAX_HEIGHT = 0.45
+
+WALL_RGBA = (0.88, 0.86, 0.82, 1.0)
+TABLE_RGBA = (0.55, 0.36, 0.2, 1.0)
+CHAIR_RGBA = (0.3, 0.25, 0.2, 1.0)
+BOX_RGBAS = ((0.7, 0.55, 0.35, 1.0), (0.45, 0.5, 0.6, 1.0), (0.6, 0.3, 0.3, 1.0))
+BIN_RGBA = (0.15, 0.35, 0.75, 1.0)
+SHIRTS = ((0.7, 0.2, 0.2, 1.0), (0.2, 0.3, 0.6, 1.0), (0.2, 0.55, 0.3, 1.0))
+
+
+@dataclass(frozen=True)
+class Part:
+    """An axis-aligned (in its group's frame) box: centre and half-extents, metres."""
+
+    center: tuple[float, float, float]
+    half: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Furniture:
+    """A static rigid group of boxes (wall set, table, chair) or a movable clutter box."""
+
+    name: str
+    kind: str                       # "walls" | "table" | "chair" | "box"
+    x: float
+    y: float
+    yaw: float
+    parts: tuple[Part, ...]
+    movable: bool = False
+    top: float = 0.0                # height of the top surface (tables)
+    half_xy: tuple[float, float] = (0.0, 0.0)   # footprint half-extents (for placement and drawing)
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """A graspable object of a COCO class standing at (x, y) on a surface at height z."""
+
+    name: str
+    cls: str
+    x: float
+    y: float
+    z: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class BinSpec:
+    """An open bin whose front face (+x of its frame) carries an AprilTag tag36h11."""
+
+    name: str
+    tag_id: int
+    x: float
+    y: float
+    yaw: float
+    size: tuple[float, float, float] = (0.30, 0.40, 0.30)
+
+
+@dataclass(frozen=True)
+class PersonSpec:
+    """A standing person facing ``yaw`` with a photo face (see :mod:`.textures`)."""
+
+    name: str
+    face: str
+    x: float
+    y: float
+    yaw: float
+    shirt: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    name: str
+    seed: int
+    size: tuple[float, float]
+    rooms: tuple[tuple[float, float, float, float], ...]     # (x0, y0, x1, y1)
+    doors: tuple[tuple[float, float], ...]                   # doorway centres
+    furniture: tuple[Furniture, ...]
+    objects: tuple[ObjectSpec, ...]
+    bins: tuple[BinSpec, ...]
+    people: tuple[PersonSpec, ...]
+    robot_start: tuple[float, float, float]
+    notes: dict = field(default_factory=dict, compare=False)
+
+
+# --- building blocks ---------------------------------------------------------------------
+
+def _wall_parts(x0: float, y0: float, x1: float, y1: float, doors: list[float]) -> list[Part]:
+    """Boxes for an axis-aligned wall from (x0, y0) to (x1, y1) with doorways at the given offsets."""
+    horizontal = abs(y1 - y0) < 1e-9
+    length = (x1 - x0) if horizontal else (y1 - y0)
+    cuts = sorted(doors)
+    spans, start = [], 0.0
+    for d in cuts:
+        spans.append((start, d - DOOR_WIDTH / 2))
+        start = d + DOOR_WIDTH / 2
+    spans.append((start, length))
+    t, h = WALL_THICKNESS / 2, WALL_HEIGHT / 2
+    parts = []
+    for a, b in spans:
+        if b - a < 0.05:
+            continue
+        mid = (a + b) / 2
+        if horizontal:
+            parts.append(Part((x0 + mid, y0, h), ((b - a) / 2 + t, t, h), WALL_RGBA))
+        else:
+            parts.append(Part((x0, y0 + mid, h), (t, (b - a) / 2 + t, h), WALL_RGBA))
+    return parts
+
+
+def table(name: str, x: float, y: float, yaw: float, w: float, d: float, h: float) -> Furniture:
+    top_t, leg = 0.03, 0.025
+    parts = [Part((0.0, 0.0, h - top_t / 2), (w / 2, d / 2, top_t / 2), TABLE_RGBA)]
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            parts.append(Part((sx * (w / 2 - 0.05), sy * (d / 2 - 0.05), (h - top_t) / 2),
+                              (leg, leg, (h - top_t) / 2), TABLE_RGBA))
+    return Furniture(name, "table", x, y, yaw, tuple(parts), top=h, half_xy=(w / 2, d / 2))
+
+
+def chair(name: str, x: float, y: float, yaw: float) -> Furniture:
+    s, seat_h, leg = 0.21, 0.45, 0.02
+    parts = [Part((0.0, 0.0, seat_h - 0.02), (s, s, 0.02), CHAIR_RGBA),
+             Part((-s + 0.02, 0.0, seat_h + 0.22), (0.02, s, 0.22), CHAIR_RGBA)]
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            parts.append(Part((sx * (s - 0.03), sy * (s - 0.03), (seat_h - 0.04) / 2),
+                              (leg, leg, (seat_h - 0.04) / 2), CHAIR_RGBA))
+    return Furniture(name, "chair", x, y, yaw, tuple(parts), top=seat_h, half_xy=(s, s))
+
+
+def clutter_box(name: str, x: float, y: float, yaw: float, half: tuple[float, float, float],
+                rgba) -> Furniture:
+    return Furniture(name, "box", x, y, yaw, (Part((0.0, 0.0, half[2]), half, rgba),),
+                     movable=True, top=2 * half[2], half_xy=(half[0], half[1]))
+
+
+def walls(size: tuple[float, float], inner: list[tuple[tuple[float, float, float, float], list[float]]]) -> Furniture:
+    """The outer walls of a size[0]×size[1] house plus inner walls (segment, doorway offsets)."""
+    w, d = size
+    parts = []
+    for seg in ((0.0, 0.0, w, 0.0), (0.0, d, w, d), (0.0, 0.0, 0.0, d), (w, 0.0, w, d)):
+        parts += _wall_parts(*seg, [])
+    for seg, doors in inner:
+        parts += _wall_parts(*seg, doors)
+    return Furniture("walls", "walls", 0.0, 0.0, 0.0, tuple(parts), half_xy=(w / 2, d / 2))
+
+
+# --- home-1 ------------------------------------------------------------------------------
+
+def home_1() -> WorldSpec:
+    """The fixed world of the docs and quickstart: four rooms in a 10 m × 8 m house.
+
+    The robot starts in the living room facing +x with a cup on the table ahead,
+    a banana on the floor to its left, and the tag-0 bin in view after a left turn.
+    """
+    size = (10.0, 8.0)
+    inner = [((5.0, 0.0, 5.0, 8.0), [2.0, 6.5]),      # west | east, doors into kitchen and bedroom
+             ((5.0, 4.5, 10.0, 4.5), [2.5]),           # kitchen | bedroom
+             ((0.0, 5.0, 5.0, 5.0), [3.5])]            # living | study
+    furniture = (
+        walls(size, inner),
+        table("living_table", 3.2, 1.6, 0.0, 0.9, 0.6, 0.40),
+        chair("living_chair", 3.2, 0.8, math.pi / 2),
+        clutter_box("living_box", 1.0, 0.7, 0.3, (0.2, 0.15, 0.15), BOX_RGBAS[0]),
+        table("kitchen_table", 7.5, 2.0, 0.0, 1.2, 0.7, 0.42),
+        chair("kitchen_chair", 7.5, 2.8, -math.pi / 2),
+        clutter_box("kitchen_box", 9.3, 0.6, 0.0, (0.25, 0.2, 0.2), BOX_RGBAS[1]),
+        table("study_table", 1.5, 7.0, 0.0, 1.0, 0.6, 0.44),
+        clutter_box("bedroom_box", 9.2, 7.2, 0.5, (0.3, 0.2, 0.25), BOX_RGBAS[2]),
+    )
+    objects = (
+        ObjectSpec("cup_1", "cup", 3.0, 1.55, 0.40, 0.0),
+        ObjectSpec("banana_1", "banana", 2.4, 3.0, 0.0, 0.4),
+        ObjectSpec("bowl_1", "bowl", 7.3, 1.9, 0.42, 0.0),
+        ObjectSpec("bottle_1", "bottle", 2.5, 6.4, 0.0, 0.0),
+        ObjectSpec("cup_2", "cup", 7.8, 6.0, 0.0, 1.2),
+    )
+    bins = (BinSpec("bin_tag0", 0, 0.5, 4.2, 0.0),)
+    people = (PersonSpec("person_astronaut", "astronaut", 8.2, 3.2, math.pi, SHIRTS[0]),
+              PersonSpec("person_grace_hopper", "grace_hopper", 7.0, 6.8, -math.pi / 2, SHIRTS[1]))
+    rooms = ((0.0, 0.0, 5.0, 5.0), (5.0, 0.0, 10.0, 4.5), (5.0, 4.5, 10.0, 8.0), (0.0, 5.0, 5.0, 8.0))
+    doors = ((5.0, 2.0), (5.0, 6.5), (7.5, 4.5), (3.5, 5.0))
+    return WorldSpec("home-1", 0, size, rooms, doors, furniture, objects, bins, people, (2.0, 1.6, 0.0))
+
+
+# --- random homes --------------------------------------------------------------------------
+
+class _Placer:
+    """Rejection sampling of footprints that keep clear of each other, walls and doorways."""
+
+    def __init__(self, rng: np.random.Generator, doors: list[tuple[float, float]]) -> None:
+        self.rng = rng
+        self.taken: list[tuple[float, float, float]] = []    # (x, y, radius)
+        self.doors = doors
+
+    def place(self, room, radius: float, margin: float = 0.25, tries: int = 60):
+        x0, y0, x1, y1 = room
+        lo_x, hi_x = x0 + WALL_THICKNESS / 2 + radius + margin, x1 - WALL_THICKNESS / 2 - radius - margin
+        lo_y, hi_y = y0 + WALL_THICKNESS / 2 + radius + margin, y1 - WALL_THICKNESS / 2 - radius - margin
+        if lo_x >= hi_x or lo_y >= hi_y:
+            return None
+        for _ in range(tries):
+            x, y = float(self.rng.uniform(lo_x, hi_x)), float(self.rng.uniform(lo_y, hi_y))
+            if any(math.hypot(x - dx, y - dy) < radius + 0.9 for dx, dy in self.doors):
+                continue
+            if any(math.hypot(x - tx, y - ty) < radius + tr + margin for tx, ty, tr in self.taken):
+                continue
+            self.taken.append((x, y, radius))
+            return x, y
+        return None
+
+
+def _split_rooms(rng, rect, depth: int, rooms: list, walls_out: list, doors: list) -> None:
+    x0, y0, x1, y1 = rect
+    w, d = x1 - x0, y1 - y0
+    if depth >= 3 or max(w, d) < 5.0:
+        rooms.append(rect)
+        return
+    if w >= d:
+        cut = round(float(x0 + w * rng.uniform(0.4, 0.6)), 1)
+        door = round(float(rng.uniform(0.5 + DOOR_WIDTH / 2, d - 0.5 - DOOR_WIDTH / 2)), 2)
+        walls_out.append(((cut, y0, cut, y1), [door]))
+        doors.append((cut, y0 + door))
+        halves = ((x0, y0, cut, y1), (cut, y0, x1, y1))
+    else:
+        cut = round(float(y0 + d * rng.uniform(0.4, 0.6)), 1)
+        door = round(float(rng.uniform(0.5 + DOOR_WIDTH / 2, w - 0.5 - DOOR_WIDTH / 2)), 2)
+        walls_out.append(((x0, cut, x1, cut), [door]))
+        doors.append((x0 + door, cut))
+        halves = ((x0, y0, x1, cut), (x0, cut, x1, y1))
+    for half in halves:
+        _split_rooms(rng, half, depth + 1, rooms, walls_out, doors)
+
+
+def random_home(seed: int, tag_ids: tuple[int, ...] = (0,)) -> WorldSpec:
+    """A home of 8–15 m per side split into rooms with doorways, furnished, from ``seed``."""
+    rng = np.random.Generator(np.random.PCG64(seed))
+    size = (round(float(rng.uniform(8.0, MAX_EXTENT)), 1), round(float(rng.uniform(8.0, MAX_EXTENT)), 1))
+    rooms: list = []
+    inner: list = []
+    doors: list = []
+    _split_rooms(rng, (0.0, 0.0, size[0], size[1]), 0, rooms, inner, doors)
+    placer = _Placer(rng, doors)
+    furniture = [walls(size, inner)]
+    tables: list[Furniture] = []
+    start_room = rooms[0]
+    start = placer.place(start_room, 0.45, margin=0.3)
+    if start is None:
+        raise RuntimeError(f"seed {seed}: no room for the robot in {start_room}")
+    robot_start = (start[0], start[1], float(rng.uniform(-math.pi, math.pi)))
+    for i, room in enumerate(rooms):
+        w = float(rng.uniform(0.6, 1.2))
+        d = float(rng.uniform(0.5, 0.8))
+        h = round(float(rng.uniform(0.35, TABLE_MAX_HEIGHT)), 2)
+        spot = placer.place(room, math.hypot(w, d) / 2)
+        if spot is not None:
+            t = table(f"table_{i}", spot[0], spot[1], 0.0, w, d, h)
+            tables.append(t)
+            furniture.append(t)
+        for j in range(int(rng.integers(0, 3))):
+            spot = placer.place(room, 0.32)
+            if spot is not None:
+                furniture.append(chair(f"chair_{i}_{j}", spot[0], spot[1], float(rng.uniform(-math.pi, math.pi))))
+        for j in range(int(rng.integers(0, 4))):
+            half = (float(rng.uniform(0.12, 0.3)), float(rng.uniform(0.12, 0.3)), float(rng.uniform(0.1, 0.25)))
+            spot = placer.place(room, math.hypot(half[0], half[1]))
+            if spot is not None:
+                furniture.append(clutter_box(f"box_{i}_{j}", spot[0], spot[1], float(rng.uniform(0, math.pi)),
+                                             half, BOX_RGBAS[int(rng.integers(0, len(BOX_RGBAS)))]))
+    objects = []
+    for k, cls in enumerate(TARGET_CLASSES):
+        on_table = bool(tables) and rng.uniform() < 0.5
+        if on_table:
+            t = tables[int(rng.integers(0, len(tables)))]
+            hx, hy = t.half_xy[0] - 0.12, t.half_xy[1] - 0.1
+            x = t.x + float(rng.uniform(-hx, hx))
+            y = t.y + float(rng.uniform(-hy, hy))
+            if any(math.hypot(x - o.x, y - o.y) < 0.18 for o in objects):
+                on_table = False
+            else:
+                objects.append(ObjectSpec(f"{cls}_1", cls, x, y, t.top, float(rng.uniform(-math.pi, math.pi))))
+        if not on_table:
+            room = rooms[int(rng.integers(0, len(rooms)))]
+            spot = placer.place(room, 0.12, margin=0.35)
+            if spot is None:
+                spot = placer.place(start_room, 0.12, margin=0.35)
+            if spot is None:
+                raise RuntimeError(f"seed {seed}: no floor space for the {cls}")
+            objects.append(ObjectSpec(f"{cls}_1", cls, spot[0], spot[1], 0.0, float(rng.uniform(-math.pi, math.pi))))
+    bins = []
+    for tag in tag_ids:
+        room = rooms[int(rng.integers(0, len(rooms)))]
+        spot = placer.place(room, 0.3)
+        if spot is None:
+            raise RuntimeError(f"seed {seed}: no floor space for the bin of tag {tag}")
+        bins.append(BinSpec(f"bin_tag{tag}", int(tag), spot[0], spot[1], float(rng.uniform(-math.pi, math.pi))))
+    people = []
+    for k, face in enumerate(("astronaut", "grace_hopper")):
+        room = rooms[(k + 1) % len(rooms)]
+        spot = placer.place(room, 0.3)
+        if spot is None:
+            spot = placer.place(rooms[0], 0.3)
+        if spot is None:
+            raise RuntimeError(f"seed {seed}: no floor space for person {face}")
+        people.append(PersonSpec(f"person_{face}", face, spot[0], spot[1], float(rng.uniform(-math.pi, math.pi)),
+                                 SHIRTS[k % len(SHIRTS)]))
+    return WorldSpec("random", seed, size, tuple(rooms), tuple(doors), tuple(furniture), tuple(objects),
+                     tuple(bins), tuple(people), robot_start)
+
+
+def make_world(name: str, seed: int, tag_ids=(0,)) -> WorldSpec:
+    """The world named in config (``home-1`` or ``random`` from ``seed``)."""
+    if name == "home-1":
+        spec = home_1()
+        if tuple(tag_ids) != (0,):
+            extra = []
+            for k, tag in enumerate(tag_ids):
+                extra.append(BinSpec(f"bin_tag{tag}", int(tag), 0.5, 4.2 - 0.6 * k, 0.0))
+            spec = WorldSpec(spec.name, spec.seed, spec.size, spec.rooms, spec.doors, spec.furniture,
+                             spec.objects, tuple(extra), spec.people, spec.robot_start)
+        return spec
+    if name == "random":
+        return random_home(seed, tuple(tag_ids))
+    raise ValueError(f"unknown world {name!r}; known worlds: 'home-1', 'random'")
