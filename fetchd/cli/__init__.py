@@ -1,0 +1,1 @@
+"""fetchd command-line entry points: ``fetchd`` (the daemon) and ``fetchctl`` (its client)."""

@@ -1,0 +1,1 @@
+"""fetchd daemon: process lifecycle, JSON-RPC socket server, systemd integration."""

@@ -1,0 +1,318 @@
+"""The RPC method table: declarative param specs, validation, binding to the robot.
+
+A method is a callable taking the validated params dict and returning a
+JSON-able result. Params are declared, not parsed by hand, so that every
+``-32602`` says which param, what was wrong and what is allowed, and so that
+``fetchctl`` and the docs can list them. Other modules add methods with::
+
+    table.register("goto", lambda p: nav.goto(p["x"], p["y"]),
+                   [Param("x", "number"), Param("y", "number"),
+                    Param("speed", "number", required=False, default=0.3, min=0.0, max=1.0)],
+                   doc="drive to a map position")
+
+A method registered with ``session=True`` is called as ``func(params, session)``
+on the server's event-loop thread (it must not block; ``subscribe`` uses this to
+reach its connection). Every other method runs on a worker thread, so a slow
+method never stalls other clients or event delivery.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Protocol, Sequence
+
+from ..errors import CommandRejected, FetchdError
+from . import rpc
+from .rpc import RpcError
+
+log = logging.getLogger(__name__)
+
+PARAM_TYPES = ("number", "integer", "string", "boolean", "string[]", "object")
+
+
+@dataclass(frozen=True)
+class Param:
+    """One declared parameter.
+
+    ``type`` is one of PARAM_TYPES; numbers must be finite. ``min``/``max`` bound
+    numbers (``min_exclusive`` makes the lower bound strict) and string lengths
+    (``max`` only); ``choices`` restricts strings (and each item of ``string[]``).
+    ``nullable`` lets JSON null stand for "use the default".
+    """
+
+    name: str
+    type: str
+    required: bool = True
+    default: Any = None
+    min: float | None = None
+    max: float | None = None
+    min_exclusive: bool = False
+    choices: tuple[str, ...] | None = None
+    nullable: bool = False
+    doc: str = ""
+
+    def __post_init__(self) -> None:
+        if self.type not in PARAM_TYPES:
+            raise ValueError(f"param {self.name!r}: type must be one of {PARAM_TYPES}")
+
+    def allowed(self) -> str:
+        """Human description of the allowed values, used in error messages."""
+        if self.type in ("number", "integer"):
+            desc = "a finite number" if self.type == "number" else "an integer"
+            if self.min is not None and self.max is not None:
+                desc += f" in {'(' if self.min_exclusive else '['}{self.min}, {self.max}]"
+            elif self.min is not None:
+                desc += f" {'>' if self.min_exclusive else '>='} {self.min}"
+            elif self.max is not None:
+                desc += f" <= {self.max}"
+        elif self.type == "string":
+            desc = "a string"
+            if self.choices:
+                desc = "one of " + ", ".join(map(repr, self.choices))
+            elif self.max is not None:
+                desc += f" of at most {int(self.max)} characters"
+        elif self.type == "string[]":
+            desc = "an array of strings"
+            if self.choices:
+                desc += " from " + ", ".join(map(repr, self.choices))
+        elif self.type == "boolean":
+            desc = "true or false"
+        else:
+            desc = "an object"
+        return desc + (" or null" if self.nullable else "")
+
+    def check(self, value: Any) -> Any:
+        """Return the value (ints widened to float for "number"); raise ValueError(why)."""
+        if value is None and self.nullable:
+            return self.default
+        t = self.type
+        if t in ("number", "integer"):
+            is_num = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not is_num or (t == "integer" and not isinstance(value, int)):
+                raise ValueError(f"got {rpc.json_type(value)}")
+            if not math.isfinite(value):
+                raise ValueError(f"got {value!r}")
+            low_bad = self.min is not None and (
+                value < self.min or (self.min_exclusive and value == self.min))
+            if low_bad or (self.max is not None and value > self.max):
+                raise ValueError(f"got {value!r}")
+            return float(value) if t == "number" else value
+        if t == "string":
+            if not isinstance(value, str):
+                raise ValueError(f"got {rpc.json_type(value)}")
+            if self.choices and value not in self.choices:
+                raise ValueError(f"got {value!r}")
+            if self.max is not None and len(value) > self.max:
+                raise ValueError(f"got {len(value)} characters")
+            return value
+        if t == "string[]":
+            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                raise ValueError(f"got {rpc.json_type(value)}"
+                                 + (" with non-string items" if isinstance(value, list) else ""))
+            bad = [v for v in value if self.choices and v not in self.choices]
+            if bad:
+                raise ValueError(f"got {bad[0]!r}")
+            return list(value)
+        if t == "boolean":
+            if not isinstance(value, bool):
+                raise ValueError(f"got {rpc.json_type(value)}")
+            return value
+        if not isinstance(value, dict):
+            raise ValueError(f"got {rpc.json_type(value)}")
+        return value
+
+
+class Session(Protocol):
+    """What a ``session=True`` method may use of its connection (see server.Session)."""
+
+    peer: Any
+
+    def subscribe(self, kinds: Sequence[str] | None) -> None: ...
+
+    def unsubscribe(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str
+    func: Callable[..., Any]
+    #: None: no declared spec — any by-name params reach ``func`` unchecked
+    params: tuple[Param, ...] | None = ()
+    doc: str = ""
+    session: bool = False
+
+    def bind(self, params: dict[str, Any] | list[Any] | None) -> dict[str, Any]:
+        """Validate raw JSON-RPC params (by name or by position) into a complete dict."""
+        if params is None:
+            params = {}
+        if self.params is None:
+            if isinstance(params, list):
+                raise self._invalid("takes params by name (a JSON object), not an array")
+            return dict(params)
+        names = [p.name for p in self.params]
+        if isinstance(params, list):
+            if len(params) > len(self.params):
+                raise self._invalid(f"takes at most {len(self.params)} positional param(s) "
+                                    f"({', '.join(names) or 'none'}), got {len(params)}")
+            params = dict(zip(names, params))
+        unknown = [k for k in params if k not in names]
+        if unknown:
+            raise self._invalid(f"unknown param {unknown[0]!r}; allowed: "
+                                f"{', '.join(names) or 'no params'}")
+        out: dict[str, Any] = {}
+        for p in self.params:
+            if p.name not in params:
+                if p.required:
+                    raise self._invalid(f"missing required param {p.name!r} ({p.allowed()})")
+                out[p.name] = p.default
+                continue
+            try:
+                out[p.name] = p.check(params[p.name])
+            except ValueError as why:
+                raise self._invalid(f"param {p.name!r} must be {p.allowed()}, {why}") from None
+        return out
+
+    def _invalid(self, text: str) -> RpcError:
+        return RpcError(rpc.INVALID_PARAMS, f"invalid params for {self.name}: {text}")
+
+    def describe(self) -> dict[str, Any]:
+        if self.params is None:
+            return {"name": self.name, "doc": self.doc, "params": None}
+        return {"name": self.name, "doc": self.doc,
+                "params": [{"name": p.name, "type": p.type, "required": p.required,
+                            "allowed": p.allowed(), "doc": p.doc} for p in self.params]}
+
+
+class MethodTable:
+    """Name → :class:`Method`; thread-safe to read once the server runs."""
+
+    def __init__(self) -> None:
+        self._methods: dict[str, Method] = {}
+
+    def register(self, name: str, func: Callable[..., Any],
+                 params: Iterable[Param] | None = None, *, doc: str = "",
+                 session: bool = False, replace: bool = False) -> Method:
+        """Add a method; refuses a duplicate name unless ``replace`` (catches clashes early).
+
+        ``params`` is the list of :class:`Param` specs (``[]`` for a method that
+        takes none). Leaving it None skips validation and hands the raw by-name
+        params dict to ``func`` — for plug-in methods that validate themselves.
+        """
+        if name in self._methods and not replace:
+            raise ValueError(f"RPC method {name!r} is already registered")
+        if name.startswith("rpc."):
+            raise ValueError("method names starting with 'rpc.' are reserved by JSON-RPC")
+        method = Method(name, func, None if params is None else tuple(params), doc, session)
+        self._methods[name] = method
+        return method
+
+    def names(self) -> list[str]:
+        return sorted(self._methods)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._methods
+
+    def get(self, name: str) -> Method:
+        try:
+            return self._methods[name]
+        except KeyError:
+            raise RpcError(rpc.METHOD_NOT_FOUND, f"method not found: {name!r}; available: "
+                                                 f"{', '.join(self.names())}") from None
+
+    def prepare(self, name: str, params: Any) -> tuple[Method, dict[str, Any]]:
+        """Look up and validate (cheap; done on the server thread before dispatch)."""
+        method = self.get(name)
+        return method, method.bind(params)
+
+    def call(self, method: Method, params: dict[str, Any], session: Session | None = None) -> Any:
+        """Run a prepared method, mapping every failure to an RpcError.
+
+        CommandRejected → COMMAND_REJECTED with its message; another FetchdError →
+        DAEMON_ERROR; anything else is a bug: logged with traceback, INTERNAL_ERROR.
+        """
+        try:
+            if method.session:
+                return method.func(params, session)
+            return method.func(params)
+        except RpcError:
+            raise
+        except CommandRejected as exc:
+            raise RpcError(rpc.COMMAND_REJECTED, f"command rejected: {exc}") from None
+        except FetchdError as exc:
+            log.warning("RPC %s failed: %s", method.name, exc)
+            raise RpcError(rpc.DAEMON_ERROR, f"{method.name} failed: {exc}") from None
+        except Exception as exc:
+            log.exception("RPC method %s raised unexpectedly", method.name)
+            raise RpcError(rpc.INTERNAL_ERROR, f"internal error in {method.name}: "
+                                               f"{type(exc).__name__}: {exc}") from None
+
+
+# ---------------------------------------------------------------- built-ins
+
+def robot_methods(robot: Any, table: MethodTable | None = None) -> MethodTable:
+    """The table every fetchd daemon serves: robot control plus session methods.
+
+    ``robot`` is a :class:`fetchd.control.robot.Robot` (or anything with the same
+    methods); it owns limits and safety, so the specs here only check shapes.
+    """
+    table = table if table is not None else MethodTable()
+    started = time.monotonic()
+
+    def drive(p: dict[str, Any]) -> Any:
+        result = robot.drive(p["linear"], p["angular"], p["duration"])
+        return result if result is not None else {"accepted": True}
+
+    def stop(p: dict[str, Any]) -> Any:
+        robot.stop()
+        return {"stopped": True}
+
+    def estop(p: dict[str, Any]) -> Any:
+        robot.estop(p["reason"])
+        return {"latched": True, "reason": p["reason"]}
+
+    def reset_estop(p: dict[str, Any]) -> Any:
+        robot.reset_estop()
+        return {"latched": False}
+
+    table.register("status", lambda p: robot.status(), [],
+                   doc="state, device health, pose, loop statistics, e-stop")
+    table.register("drive", drive, [
+        Param("linear", "number", doc="m/s, forward positive"),
+        Param("angular", "number", doc="rad/s, counter-clockwise positive"),
+        Param("duration", "number", required=False, nullable=True, min=0.0,
+              min_exclusive=True, doc="seconds; default and maximum: the command timeout"),
+    ], doc="drive the base at a velocity until the duration passes")
+    table.register("stop", stop, [], doc="command zero velocity now")
+    table.register("estop", estop, [
+        Param("reason", "string", required=False, default="estop requested over RPC",
+              max=200, doc="why (shown in status)")],
+        doc="latch the emergency stop until reset_estop")
+    table.register("reset_estop", reset_estop, [], doc="release a latched e-stop")
+    table.register("ping", lambda p: {"pong": True, "uptime_s": time.monotonic() - started},
+                   [], doc="liveness check")
+    register_session_methods(table)
+    return table
+
+
+def register_session_methods(table: MethodTable) -> None:
+    """``subscribe``/``unsubscribe``/``methods``: they act on the connection, not the robot."""
+
+    def subscribe(p: dict[str, Any], session: Session) -> Any:
+        kinds = p["kinds"]
+        session.subscribe(kinds)
+        return {"subscribed": True, "kinds": kinds}
+
+    def unsubscribe(p: dict[str, Any], session: Session) -> Any:
+        session.unsubscribe()
+        return {"subscribed": False}
+
+    table.register("subscribe", subscribe, [
+        Param("kinds", "string[]", required=False, nullable=True,
+              doc="event kinds to receive (state, fault, loop, ...); default: all")],
+        doc="receive events as 'event' notifications on this connection", session=True)
+    table.register("unsubscribe", unsubscribe, [], doc="stop receiving events", session=True)
+    table.register("methods", lambda p, s: [table.get(n).describe() for n in table.names()],
+                   [], doc="list the methods and their params", session=True)
