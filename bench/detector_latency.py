@@ -52,6 +52,10 @@ def _stats(xs: list[float]) -> dict:
 
 
 def _load_ultralytics():
+    # torch's OpenMP pool spin-waits after each of Ultralytics' small pre/post ops and would steal
+    # a core from the next onnxruntime call (ours and theirs alike); passive waiting keeps the
+    # interleaved measurements independent. It must be set before torch is imported.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     os.environ.setdefault("YOLO_OFFLINE", "1")
     os.environ.setdefault("YOLO_CONFIG_DIR", tempfile.mkdtemp(prefix="yolo-config-"))
     try:
