@@ -60,8 +60,8 @@ def run(args: argparse.Namespace) -> int:
     except FetchdError as exc:
         log.error("%s", exc)
         return 1
-    daemon = Daemon(cfg, listen_socket=listen_socket)
     try:
+        daemon = Daemon(cfg, listen_socket=listen_socket)
         daemon.start()
     except FetchdError as exc:
         log.error("start-up failed: %s", exc)

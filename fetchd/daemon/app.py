@@ -100,7 +100,9 @@ class Daemon:
     def _on_event(self, event: dict) -> None:
         if event.get("kind") == "state":
             reason = event.get("reason") or ""
-            self.notifier.status(f"state: {event['state']}" + (f" ({reason})" if reason else ""))
+            # state events arrive on the loop thread: never block it on systemd
+            self.notifier.status(f"state: {event['state']}" + (f" ({reason})" if reason else ""),
+                                 wait=False)
 
     def _publish_stats(self) -> None:
         interval = self.config["daemon"]["event_interval"]
