@@ -69,12 +69,14 @@ class SimArm(SimDevice, Arm):
         self._fingers.command({"finger_left": half, "finger_right": half}, deadline)
 
     def joint_state(self) -> JointState:
+        self._require_open()
         now = self.clock.now()
         states = self._joints.positions()
         return JointState(rm.ARM_JOINTS, tuple(float(s[0]) for s in states),
                           tuple(float(s[1]) for s in states), tuple(float(s[2]) for s in states), now)
 
     def gripper(self) -> GripperState:
+        self._require_open()
         now = self.clock.now()
         (ql, _, fl), (qr, _, fr) = self._fingers.positions()
         return GripperState(float(ql + qr), float((abs(fl) + abs(fr)) / 2), now)

@@ -2,7 +2,9 @@
 
 Commands become wheel angular velocities through the same kinematics a real
 base controller uses, ramped at :data:`WHEEL_ACCEL` (a motor controller's
-acceleration limit, which keeps the tyres from skidding at every start).
+acceleration limit, which keeps the tyres from skidding at every start). A
+wheel commanded to rest that has ramped down to zero holds its angle (position
+mode), as a real controller does, so a parked robot stays put.
 Odometry is integrated from the wheel joints' measured angles each physics
 step — never from the body's true pose — so it drifts the way a real robot's
 does when the wheels slip.
@@ -55,6 +57,7 @@ class SimBase(SimDevice, Base):
         self._cmd = (0.0, 0.0)
         self._deadline = -math.inf
         self._wheel_vel = [0.0, 0.0]        # commanded (ramped) wheel speeds, rad/s
+        self._braked = [True, True]         # wheel held at its angle (parked; see engine)
         self._last_angles: list[float] | None = None
         self._pose = [0.0, 0.0, 0.0]
         self._vel = (0.0, 0.0)
@@ -87,6 +90,7 @@ class SimBase(SimDevice, Base):
             self._deadline = float(deadline)
 
     def odometry(self) -> Odometry:
+        self._require_open()
         with self._state_lock:
             x, y, th = self._pose
             lin, ang = self._vel
@@ -108,8 +112,17 @@ class SimBase(SimDevice, Base):
         for i, name in enumerate(WHEELS):
             cur = self._wheel_vel[i]
             new = cur + max(-step, min(step, targets[i] - cur))
-            if new != cur:
-                self._wheel_vel[i] = new
+            self._wheel_vel[i] = new
+            if new == 0.0 and targets[i] == 0.0:
+                if not self._braked[i]:
+                    # at rest: hold the wheel's angle like a motor controller's position hold,
+                    # so a parked robot does not creep under the solver's velocity slop
+                    self._braked[i] = True
+                    angle = p.getJointState(robot, sim.joints[name], physicsClientId=cid)[0]
+                    p.setJointMotorControl2(robot, sim.joints[name], p.POSITION_CONTROL, targetPosition=angle,
+                                            positionGain=1.0, force=rm.WHEEL_MAX_TORQUE, physicsClientId=cid)
+            elif new != cur or self._braked[i]:
+                self._braked[i] = False
                 p.setJointMotorControl2(robot, sim.joints[name], p.VELOCITY_CONTROL, targetVelocity=new,
                                         force=rm.WHEEL_MAX_TORQUE, physicsClientId=cid)
         if self._slip > 0.0:

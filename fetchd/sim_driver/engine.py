@@ -100,9 +100,9 @@ class Simulation:
                        head_pan=0.0, head_tilt=0.0)
         for name, q in initial.items():
             p.resetJointState(self.robot, self.joints[name], q, physicsClientId=cid)
-        for name in ("wheel_left_joint", "wheel_right_joint"):
-            p.setJointMotorControl2(self.robot, self.joints[name], p.VELOCITY_CONTROL, targetVelocity=0.0,
-                                    force=rm.WHEEL_MAX_TORQUE, physicsClientId=cid)
+        for name in ("wheel_left_joint", "wheel_right_joint"):   # parked: wheels hold their angle
+            p.setJointMotorControl2(self.robot, self.joints[name], p.POSITION_CONTROL, targetPosition=0.0,
+                                    positionGain=1.0, force=rm.WHEEL_MAX_TORQUE, physicsClientId=cid)
         for name, q in initial.items():
             self.position_motor(name, q)
         for _ in range(SETTLE_STEPS):   # let objects settle before time starts; not sim time

@@ -46,6 +46,7 @@ class SimHead(SimDevice, Head):
         self._group.command({"pan": pan, "tilt": tilt}, deadline)
 
     def state(self) -> HeadState:
+        self._require_open()
         now = self.clock.now()
         (pan, _, _), (tilt, _, _) = self._group.positions()
         return HeadState(float(pan), float(tilt), now)

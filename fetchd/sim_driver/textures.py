@@ -21,6 +21,8 @@ recognises each at a 50 px face, which is what a person-delivery test needs.
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 from pathlib import Path
 
 import cv2
@@ -51,28 +53,49 @@ def tag_fraction() -> float:
     return TAG_CELLS / (TAG_CELLS + 2 * TAG_QUIET_CELLS)
 
 
-def face_photo(name: str) -> np.ndarray:
-    """The RGB photo a person's face plate shows, cropped to the head."""
+def _package_file(package: str, *parts: str) -> Path | None:
+    """A data file inside an installed package, located without importing the package."""
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    for root in spec.submodule_search_locations:
+        path = Path(root).joinpath(*parts)
+        if path.is_file():
+            return path
+    return None
+
+
+@functools.lru_cache(maxsize=None)
+def _photo(name: str) -> np.ndarray:
     if name == "astronaut":
-        try:
-            from skimage import data
-        except ModuleNotFoundError as exc:
-            raise ModuleNotFoundError(
-                "the simulator's faces need scikit-image: pip install 'fetchd[sim]'", name=exc.name) from exc
-        img = np.asarray(data.astronaut())
+        package, parts = "skimage", ("data", "astronaut.png")
     elif name == "grace_hopper":
-        try:
-            from matplotlib import cbook
-        except ModuleNotFoundError as exc:
-            raise ModuleNotFoundError(
-                "the simulator's faces need matplotlib: pip install 'fetchd[sim]'", name=exc.name) from exc
-        with cbook.get_sample_data("grace_hopper.jpg") as fh:
-            buf = np.frombuffer(fh.read(), dtype=np.uint8)
-        img = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        package, parts = "matplotlib", ("mpl-data", "sample_data", "grace_hopper.jpg")
     else:
         raise ValueError(f"unknown face {name!r}; known faces: {', '.join(FACES)}")
+    path = _package_file(package, *parts)
+    if path is None:
+        raise ModuleNotFoundError(
+            f"the simulator's face photo {name!r} ships with the Python package '{package}', "
+            f"which is not installed: pip install 'fetchd[sim]'", name=package)
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise OSError(f"could not read the face photo {path}")
+    img.setflags(write=False)
+    return img
+
+
+def face_photo(name: str) -> np.ndarray:
+    """The RGB photo a person's face plate shows, cropped to the head.
+
+    The files are read straight from the installed packages (scikit-image's
+    ``data/astronaut.png`` — what ``skimage.data.astronaut()`` returns — and
+    matplotlib's ``sample_data/grace_hopper.jpg``) without importing them,
+    which would cost most of a second per process.
+    """
+    img = _photo(name)
     r0, r1, c0, c1 = _FACE_CROPS[name]
-    return np.ascontiguousarray(img[r0:r1, c0:c1, :3])
+    return np.ascontiguousarray(cv2.cvtColor(img[r0:r1, c0:c1], cv2.COLOR_BGR2RGB))
 
 
 def write_png(path: Path, rgb: np.ndarray) -> Path:
