@@ -23,8 +23,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -72,9 +71,10 @@ class YoloDetector:
     """A YOLOv8 detection model loaded from an ``.onnx`` file.
 
     Construction loads the model (a :class:`ModelError` if it is missing,
-    corrupt or not a YOLOv8 detection export). ``detect`` is safe to call from
-    one worker thread at a time per instance; onnxruntime itself would allow
-    more, but the preallocated input buffer would not.
+    corrupt or not a YOLOv8 detection export). ``detect`` keeps no state between
+    calls and onnxruntime's ``run`` is thread-safe, so one instance may serve
+    several threads; they then share the ``threads`` intra-op pool, which is why
+    the perception worker calls it from one thread at its own rate.
     """
 
     backend = "yolo"

@@ -83,8 +83,7 @@ class ModelCheck:
 
 def _import_ultralytics():
     try:
-        import ultralytics  # noqa: F401  (heavy: torch)
-        from ultralytics import YOLO
+        from ultralytics import YOLO   # heavy: pulls in torch, so only here
     except ImportError as exc:
         raise ExportUnavailable(f"{EXPORT_EXTRA_HINT} ({exc})") from exc
     return YOLO
