@@ -105,6 +105,8 @@ class YoloDetector:
                              f"{getattr(image, 'shape', type(image).__name__)}")
         if image.dtype != np.uint8:
             raise ValueError(f"expected a uint8 image, got {image.dtype}")
+        if not image.flags.c_contiguous:      # e.g. a channel-flipped view; OpenCV needs dense rows
+            image = np.ascontiguousarray(image)
         padded, lb = letterbox(image, self.input_shape)
         if bgr:
             padded = padded[..., ::-1]

@@ -41,6 +41,13 @@ def test_rgb_input_gives_the_same_detections_as_bgr(detector, bus_bgr):
     assert [d.to_dict() for d in a] == [d.to_dict() for d in b]
 
 
+def test_strided_views_are_accepted(detector, bus_bgr):
+    a = detector.detect(bus_bgr, bgr=True)
+    b = detector.detect(bus_bgr[..., ::-1])                       # an RGB view, not a copy
+    c = detector.detect(np.asfortranarray(bus_bgr), bgr=True)
+    assert [d.to_dict() for d in a] == [d.to_dict() for d in b] == [d.to_dict() for d in c]
+
+
 def test_thresholds_come_from_the_settings_and_per_call(detector, bus_bgr):
     assert len(detector.detect(bus_bgr, bgr=True, conf_threshold=0.5)) == 4   # the 0.31 person goes
     strict = YoloDetector(detector.path, DetectorSettings(conf_threshold=0.5, threads=1))
