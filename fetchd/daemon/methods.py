@@ -12,8 +12,11 @@ JSON-able result. Params are declared, not parsed by hand, so that every
 
 A method registered with ``session=True`` is called as ``func(params, session)``
 on the server's event-loop thread (it must not block; ``subscribe`` uses this to
-reach its connection). Every other method runs on a worker thread, so a slow
-method never stalls other clients or event delivery.
+reach its connection). By default every other method runs on a worker thread,
+so a slow method never stalls other clients or event delivery; a method that is
+known to be quick and non-blocking (``status``, ``drive``: a lock and a few
+reads) is registered with ``blocking=False`` and runs on the event-loop thread,
+which halves its round trip and the CPU it takes from the control loop.
 """
 
 from __future__ import annotations
@@ -143,6 +146,9 @@ class Method:
     params: tuple[Param, ...] | None = ()
     doc: str = ""
     session: bool = False
+    #: False: quick and non-blocking, called on the server's event-loop thread (saves
+    #: two thread hand-offs per call); True: called on a worker thread
+    blocking: bool = True
 
     def bind(self, params: dict[str, Any] | list[Any] | None) -> dict[str, Any]:
         """Validate raw JSON-RPC params (by name or by position) into a complete dict."""
@@ -194,18 +200,24 @@ class MethodTable:
 
     def register(self, name: str, func: Callable[..., Any],
                  params: Iterable[Param] | None = None, *, doc: str = "",
-                 session: bool = False, replace: bool = False) -> Method:
+                 session: bool = False, blocking: bool = True,
+                 replace: bool = False) -> Method:
         """Add a method; refuses a duplicate name unless ``replace`` (catches clashes early).
 
         ``params`` is the list of :class:`Param` specs (``[]`` for a method that
         takes none). Leaving it None skips validation and hands the raw by-name
         params dict to ``func`` — for plug-in methods that validate themselves.
+        ``blocking=False`` promises the method returns in well under a millisecond
+        without waiting on I/O (it then runs on the server thread); leave it True
+        for anything that talks to hardware or computes. Session methods always
+        run on the server thread.
         """
         if name in self._methods and not replace:
             raise ValueError(f"RPC method {name!r} is already registered")
         if name.startswith("rpc."):
             raise ValueError("method names starting with 'rpc.' are reserved by JSON-RPC")
-        method = Method(name, func, None if params is None else tuple(params), doc, session)
+        method = Method(name, func, None if params is None else tuple(params), doc, session,
+                        blocking and not session)
         self._methods[name] = method
         return method
 
@@ -277,22 +289,22 @@ def robot_methods(robot: Any, table: MethodTable | None = None) -> MethodTable:
         robot.reset_estop()
         return {"latched": False}
 
-    table.register("status", lambda p: robot.status(), [],
+    table.register("status", lambda p: robot.status(), [], blocking=False,
                    doc="state, device health, pose, loop statistics, e-stop")
     table.register("drive", drive, [
         Param("linear", "number", doc="m/s, forward positive"),
         Param("angular", "number", doc="rad/s, counter-clockwise positive"),
         Param("duration", "number", required=False, nullable=True, min=0.0,
               min_exclusive=True, doc="seconds; default and maximum: the command timeout"),
-    ], doc="drive the base at a velocity until the duration passes")
-    table.register("stop", stop, [], doc="command zero velocity now")
+    ], doc="drive the base at a velocity until the duration passes", blocking=False)
+    table.register("stop", stop, [], doc="command zero velocity now", blocking=False)
     table.register("estop", estop, [
         Param("reason", "string", required=False, default="estop requested over RPC",
               max=200, doc="why (shown in status)")],
         doc="latch the emergency stop until reset_estop")
     table.register("reset_estop", reset_estop, [], doc="release a latched e-stop")
     table.register("ping", lambda p: {"pong": True, "uptime_s": time.monotonic() - started},
-                   [], doc="liveness check")
+                   [], doc="liveness check", blocking=False)
     register_session_methods(table)
     return table
 

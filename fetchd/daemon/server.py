@@ -154,6 +154,8 @@ class Session:
             method, params = table.prepare(req.method, req.params)
             if method.session:
                 result = table.call(method, params, self)
+            elif not method.blocking:
+                result = table.call(method, params)
             else:
                 result = await asyncio.get_running_loop().run_in_executor(
                     self.server.executor, table.call, method, params)
@@ -505,7 +507,8 @@ class RpcServer:
     def _on_event(self, event: dict[str, Any]) -> None:
         """EventBus callback, on the publisher's thread: hand over and return at once."""
         loop = self._loop
-        if loop is None or loop.is_closed():
+        # nobody subscribed: don't wake the server thread at all (a plain int read)
+        if not self._n_subscribed or loop is None or loop.is_closed():
             return
         try:
             loop.call_soon_threadsafe(self._fan_out, event)

@@ -81,6 +81,7 @@ MALFORMED = [
     (b"\xff\xfe\x00garbage\n", rpc.PARSE_ERROR, "not valid UTF-8"),
     (b'{"jsonrpc":"2.0","id":1,"method":"drive","params":{"linear":NaN,"angular":0}}\n',
      rpc.PARSE_ERROR, "NaN is not valid JSON"),
+    (b"[" * 50000 + b"\n", rpc.PARSE_ERROR, "parse error"),     # nesting bomb
     (b'"just a string"\n', rpc.INVALID_REQUEST, "expected a JSON object"),
     (b'{"jsonrpc":"1.0","id":1,"method":"ping"}\n', rpc.INVALID_REQUEST, '"jsonrpc" must be "2.0"'),
     (b'{"jsonrpc":"2.0","id":1}\n', rpc.INVALID_REQUEST, '"method" is missing'),
