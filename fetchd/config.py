@@ -278,3 +278,12 @@ def to_toml(cfg: Mapping[str, Any], with_docs: bool = True) -> str:
             lines.append(f"{key} = {_toml_value(value)}")
         lines.append("")
     return "\n".join(lines)
+
+
+def markdown_reference() -> str:
+    """The config reference table for the README (``fetchd config-defaults --markdown``)."""
+    rows = ["| key | default | meaning |", "|---|---|---|"]
+    for sec, fields in SCHEMA.items():
+        for key, f in fields.items():
+            rows.append(f"| `{sec}.{key}` | `{_toml_value(f.default)}` | {f.doc} |")
+    return "\n".join(rows) + "\n"

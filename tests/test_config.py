@@ -82,3 +82,10 @@ def test_shipped_etc_file_is_the_documented_default():
         assert f"[{section}]" in shipped
         for key in fields:
             assert f"\n{key} = " in shipped, f"etc/fetchd.toml does not document {section}.{key}"
+
+
+def test_readme_documents_every_key():
+    readme = (ROOT / "README.md").read_text()
+    missing = [f"{s}.{k}" for s, fields in config_mod.SCHEMA.items() for k in fields
+               if f"`{s}.{k}`" not in readme]
+    assert not missing, f"README config reference lacks {missing}; paste `fetchd config-defaults --markdown`"

@@ -105,7 +105,15 @@ def drivers(args: argparse.Namespace) -> int:
     return 0
 
 
-@command("config-defaults", "print the built-in default config, documented (this is etc/fetchd.toml)")
+def _defaults_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--markdown", action="store_true", help="print the README's reference table instead")
+
+
+@command("config-defaults", "print the built-in default config, documented (this is etc/fetchd.toml)",
+         _defaults_args)
 def config_defaults(args: argparse.Namespace) -> int:
-    print(config_mod.HEADER + config_mod.to_toml(config_mod.defaults()), end="")
+    if args.markdown:
+        print(config_mod.markdown_reference(), end="")
+    else:
+        print(config_mod.HEADER + config_mod.to_toml(config_mod.defaults()), end="")
     return 0
