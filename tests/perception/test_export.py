@@ -28,6 +28,12 @@ from fetchd.perception.model_info import parse_names  # noqa: E402
 from fetchd.perception.model_tools import check_model, export_model  # noqa: E402
 
 
+# Ultralytics' exporter uses torch's TorchScript-based ONNX path, which warns about its own
+# deprecation and about tracing; those are the exporter's business, not fetchd's.
+pytestmark = [pytest.mark.filterwarnings("ignore::DeprecationWarning"),
+              pytest.mark.filterwarnings("ignore:Converting a tensor to a Python boolean")]
+
+
 @pytest.fixture(scope="module")
 def offline_weights(tmp_path_factory):
     d = tmp_path_factory.mktemp("weights")
