@@ -49,15 +49,18 @@ SEGMENTATION_KEEP = 8            # frames whose masks stay available to the grou
 def projection_matrix(intr: Intrinsics, near: float = NEAR, far: float = FAR) -> list[float]:
     """OpenGL projection (column-major) reproducing pinhole ``intr`` in pybullet's pixel grid.
 
-    pybullet samples pixel (i, j) at NDC x = (2i + 1)/w − 1, y = 1 − (2j + 1)/h,
-    so the principal point (cx, cy) maps to NDC (2cx + 1)/w − 1, 1 − (2cy + 1)/h.
+    The tiny renderer samples column i at NDC x = 2i/w − 1 and row j (from the
+    top) at NDC y = 1 − 2(j + 1)/h — pixel corners, not centres — which was
+    measured by back-projecting rendered floor depth against the analytic
+    floor plane (a half-pixel error there is 4 mm of depth at 1.5 m). The
+    matrix puts pixel (cx, cy) on the optical axis under that convention.
     """
     w, h = intr.width, intr.height
     m = np.zeros((4, 4))
     m[0, 0] = 2 * intr.fx / w
     m[1, 1] = 2 * intr.fy / h
-    m[0, 2] = 1 - (2 * intr.cx + 1) / w
-    m[1, 2] = (2 * intr.cy + 1) / h - 1
+    m[0, 2] = 1 - 2 * intr.cx / w
+    m[1, 2] = 2 * (intr.cy + 1) / h - 1
     m[2, 2] = -(far + near) / (far - near)
     m[2, 3] = -2 * far * near / (far - near)
     m[3, 2] = -1.0

@@ -81,6 +81,11 @@ class Simulation:
         self.robot = p.loadURDF(str(urdf_path), (x, y, 0.0), p.getQuaternionFromEuler((0, 0, th)),
                                 flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
         self.world.labels[self.robot] = ("robot", "")
+        info = p.getDynamicsInfo(self.robot, -1, physicsClientId=cid)
+        inertial = np.eye(4)
+        inertial[:3, :3] = np.array(p.getMatrixFromQuaternion(info[4])).reshape(3, 3)
+        inertial[:3, 3] = info[3]
+        self._base_from_inertial = np.linalg.inv(inertial)
         self.joints: dict[str, int] = {}
         self.links: dict[str, int] = {}
         for j in range(p.getNumJoints(self.robot, physicsClientId=cid)):
@@ -146,9 +151,8 @@ class Simulation:
         return np.array(pos), np.array(orn)
 
     def robot_pose2d(self) -> tuple[float, float, float]:
-        pos, orn = self.body_pose(self.robot)
-        yaw = p.getEulerFromQuaternion(orn)[2]
-        return float(pos[0]), float(pos[1]), float(yaw)
+        m = self.robot_world()
+        return float(m[0, 3]), float(m[1, 3]), float(math.atan2(m[1, 0], m[0, 0]))
 
     def link_world(self, link: str) -> np.ndarray:
         """4×4 world transform of a robot link's frame (ground truth)."""
@@ -161,12 +165,16 @@ class Simulation:
         return m
 
     def robot_world(self) -> np.ndarray:
-        """4×4 world transform of the base frame (ground truth)."""
+        """4×4 world transform of the base frame (ground truth).
+
+        pybullet reports a body's *inertial* frame; the base frame (the URDF root
+        link's frame, on the floor between the wheels) is offset from it.
+        """
         pos, orn = self.body_pose(self.robot)
-        m = np.eye(4)
-        m[:3, :3] = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        m[:3, 3] = pos
-        return m
+        com = np.eye(4)
+        com[:3, :3] = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        com[:3, 3] = pos
+        return com @ self._base_from_inertial
 
     def close(self) -> None:
         """Disconnect pybullet and delete the generated assets; idempotent."""

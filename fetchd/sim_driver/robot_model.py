@@ -121,7 +121,8 @@ def _v(t) -> str:
     return " ".join(f"{float(a):.6g}" for a in t)
 
 
-def _link(name: str, geom: _Geom | None, mass: float, colour: str, collide: bool = True) -> str:
+def _link(name: str, geom: _Geom | None, mass: float, colour: str, collide: bool = True,
+          collision: _Geom | None = None) -> str:
     if geom is None:
         return (f'<link name="{name}"><inertial><mass value="{mass}"/>'
                 f'<inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial></link>')
@@ -132,7 +133,7 @@ def _link(name: str, geom: _Geom | None, mass: float, colour: str, collide: bool
              f'<inertia ixx="{ixx:.6g}" iyy="{iyy:.6g}" izz="{izz:.6g}" ixy="0" ixz="0" iyz="0"/></inertial>',
              f'<visual>{geom.xml()}<material name="{colour}"><color rgba="{rgba}"/></material></visual>']
     if collide:
-        parts.append(f"<collision>{geom.xml()}</collision>")
+        parts.append(f"<collision>{(collision or geom).xml()}</collision>")
     parts.append("</link>")
     return "".join(parts)
 
@@ -163,8 +164,10 @@ def urdf() -> str:
     L.append(_link("base_link", _Geom("cylinder", (BASE_RADIUS, BASE_HEIGHT),
                                       (0, 0, BASE_CLEARANCE + BASE_HEIGHT / 2)), BASE_MASS, "base"))
     for side, y in (("left", WHEEL_SEPARATION / 2), ("right", -WHEEL_SEPARATION / 2)):
+        # a sphere collides at exactly the wheel radius (a cylinder's contact margin makes the
+        # rolling radius ~3% larger than drawn); it is drawn as the cylinder it stands for
         L.append(_link(f"wheel_{side}", _Geom("cylinder", (WHEEL_RADIUS, WHEEL_WIDTH), rpy=(half_pi, 0, 0)),
-                       WHEEL_MASS, "wheel"))
+                       WHEEL_MASS, "wheel", collision=_Geom("sphere", (WHEEL_RADIUS,))))
         L.append(_joint(f"wheel_{side}_joint", "continuous", "base_link", f"wheel_{side}",
                         (0, y, WHEEL_RADIUS), axis=(0, 1, 0), effort=WHEEL_MAX_TORQUE))
     for name, x in (("caster_front", CASTER_X), ("caster_back", -CASTER_X)):
@@ -177,7 +180,7 @@ def urdf() -> str:
     L.append(_link("pan_link", _Geom("box", (0.04, 0.06, 0.02), (0, 0, 0.01)), 0.05, "mast"))
     L.append(_joint("head_pan", "revolute", "mast", "pan_link", (0, 0, mast_len), axis=(0, 0, 1),
                     limit=PAN_LIMIT, effort=HEAD_TORQUE))
-    L.append(_link("tilt_link", _Geom("box", (0.03, 0.09, 0.025), (CAMERA_OFFSET[0] - 0.012, 0, CAMERA_OFFSET[2])),
+    L.append(_link("tilt_link", _Geom("box", (0.03, 0.09, 0.025), (CAMERA_OFFSET[0] - 0.017, 0, CAMERA_OFFSET[2])),
                    0.07, "camera"))
     L.append(_joint("head_tilt", "revolute", "pan_link", "tilt_link", TILT_OFFSET, axis=(0, -1, 0),
                     limit=TILT_LIMIT, effort=HEAD_TORQUE))

@@ -175,8 +175,9 @@ def walls(size: tuple[float, float], inner: list[tuple[tuple[float, float, float
 def home_1() -> WorldSpec:
     """The fixed world of the docs and quickstart: four rooms in a 10 m × 8 m house.
 
-    The robot starts in the living room facing +x with a cup on the table ahead,
-    a banana on the floor to its left, and the tag-0 bin in view after a left turn.
+    The robot starts in the living room facing +x with 1.5 m of free floor ahead
+    and a cup on the table beyond it, a banana on the floor ahead-left, and the
+    tag-0 bin by the west wall behind it to the left.
     """
     size = (10.0, 8.0)
     inner = [((5.0, 0.0, 5.0, 8.0), [2.0, 6.5]),      # west | east, doors into kitchen and bedroom
@@ -184,8 +185,8 @@ def home_1() -> WorldSpec:
              ((0.0, 5.0, 5.0, 5.0), [3.5])]            # living | study
     furniture = (
         walls(size, inner),
-        table("living_table", 3.2, 1.6, 0.0, 0.9, 0.6, 0.40),
-        chair("living_chair", 3.2, 0.8, math.pi / 2),
+        table("living_table", 3.4, 2.6, 0.0, 0.9, 0.6, 0.40),
+        chair("living_chair", 3.4, 1.8, math.pi / 2),
         clutter_box("living_box", 1.0, 0.7, 0.3, (0.2, 0.15, 0.15), BOX_RGBAS[0]),
         table("kitchen_table", 7.5, 2.0, 0.0, 1.2, 0.7, 0.42),
         chair("kitchen_chair", 7.5, 2.8, -math.pi / 2),
@@ -194,8 +195,8 @@ def home_1() -> WorldSpec:
         clutter_box("bedroom_box", 9.2, 7.2, 0.5, (0.3, 0.2, 0.25), BOX_RGBAS[2]),
     )
     objects = (
-        ObjectSpec("cup_1", "cup", 3.0, 1.55, 0.40, 0.0),
-        ObjectSpec("banana_1", "banana", 2.4, 3.0, 0.0, 0.4),
+        ObjectSpec("cup_1", "cup", 3.05, 2.55, 0.40, 0.0),
+        ObjectSpec("banana_1", "banana", 2.2, 3.6, 0.0, 0.4),
         ObjectSpec("bowl_1", "bowl", 7.3, 1.9, 0.42, 0.0),
         ObjectSpec("bottle_1", "bottle", 2.5, 6.4, 0.0, 0.0),
         ObjectSpec("cup_2", "cup", 7.8, 6.0, 0.0, 1.2),
@@ -205,7 +206,7 @@ def home_1() -> WorldSpec:
               PersonSpec("person_grace_hopper", "grace_hopper", 7.0, 6.8, -math.pi / 2, SHIRTS[1]))
     rooms = ((0.0, 0.0, 5.0, 5.0), (5.0, 0.0, 10.0, 4.5), (5.0, 4.5, 10.0, 8.0), (0.0, 5.0, 5.0, 8.0))
     doors = ((5.0, 2.0), (5.0, 6.5), (7.5, 4.5), (3.5, 5.0))
-    return WorldSpec("home-1", 0, size, rooms, doors, furniture, objects, bins, people, (2.0, 1.6, 0.0))
+    return WorldSpec("home-1", 0, size, rooms, doors, furniture, objects, bins, people, (1.2, 2.6, 0.0))
 
 
 # --- random homes --------------------------------------------------------------------------
