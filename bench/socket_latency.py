@@ -43,6 +43,7 @@ class BenchRobot:
     def __init__(self) -> None:
         self.events = EventBus()
         self._lock = threading.Lock()
+        self.commands = 0
 
     def status(self) -> dict:
         with self._lock:
@@ -59,15 +60,15 @@ class BenchRobot:
 
     def stop(self) -> None:
         with self._lock:
-            return None
+            self.commands += 1
 
     def estop(self, reason: str) -> None:
         with self._lock:
-            return None
+            self.commands += 1
 
     def reset_estop(self) -> None:
         with self._lock:
-            return None
+            self.commands += 1
 
 
 def start_backend(sock: str, force_double: bool) -> tuple[str, Any]:

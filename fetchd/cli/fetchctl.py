@@ -151,9 +151,21 @@ def format_status(st: dict[str, Any]) -> str:
     return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
 
 
+def _rounded(value: Any) -> Any:
+    """Floats to 3 decimals for reading (``--json`` keeps full precision)."""
+    if isinstance(value, float):
+        return round(value, 3)
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_rounded(v) for v in value]
+    return value
+
+
 def format_event(ev: dict[str, Any]) -> str:
+    """One readable line per event: time, kind, then key=value pairs."""
     kind = ev.get("kind", "?")
-    rest = " ".join(f"{k}={json.dumps(v, separators=(',', ':'))}"
+    rest = " ".join(f"{k}={json.dumps(_rounded(v), separators=(',', ':'))}"
                     for k, v in ev.items() if k != "kind")
     return f"{time.strftime('%H:%M:%S')} {kind:<8} {rest}".rstrip()
 

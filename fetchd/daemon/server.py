@@ -24,7 +24,6 @@ from __future__ import annotations
 import asyncio
 import collections
 import concurrent.futures
-import errno
 import logging
 import os
 import socket
@@ -161,9 +160,13 @@ class Session:
                     self.server.executor, table.call, method, params)
         except RpcError as err:
             return rpc.dumps(rpc.error_response(req.id, err))
+        except Exception as exc:  # a bug in a param spec or the table: still answer
+            log.exception("dispatching RPC %s failed", req.method)
+            return rpc.dumps(rpc.error_response(req.id, RpcError(
+                rpc.INTERNAL_ERROR, f"internal error in {req.method}: {type(exc).__name__}: {exc}")))
         try:
             return rpc.dumps(rpc.result_response(req.id, result))
-        except TypeError as exc:
+        except (TypeError, ValueError, RecursionError) as exc:
             log.error("RPC %s returned a result that is not JSON: %s", req.method, exc)
             return rpc.dumps(rpc.error_response(req.id, RpcError(
                 rpc.INTERNAL_ERROR, f"internal error in {req.method}: result is not "
@@ -360,9 +363,6 @@ class RpcServer:
                 pass  # someone else removed it first: the goal is met
             return
         except OSError as exc:
-            if exc.errno in (errno.ECONNREFUSED, errno.ENOENT):
-                os.unlink(path)
-                return
             raise FetchdError(f"cannot check whether {path} is in use: {exc.strerror}") from exc
         finally:
             probe.close()

@@ -96,5 +96,7 @@ def _boom(params):
 
 def add_test_methods(table) -> None:
     table.register("boom", _boom, [], doc="always fails (tests the -32603 path)")
+    table.register("weird", lambda p: {"obj": object()}, [], blocking=False,
+                   doc="returns something that is not JSON")
 
 

@@ -164,6 +164,11 @@ def test_format_status_tolerates_partial_status():
     assert "base    fault  (CAN bus silent)" in text and "LATCHED (stall)" in text
 
 
+def test_format_event_is_compact():
+    line = fetchctl.format_event({"kind": "loop", "p99_ms": 20.123456, "ticks": 5})
+    assert line.endswith("loop     p99_ms=20.123 ticks=5")
+
+
 def test_subcommand_registry_accepts_plugins(server):
     def faces(args, ctl):
         ctl.emit(ctl.call("ping"), lambda r: f"faces: {len(args.names)} {r['pong']}")

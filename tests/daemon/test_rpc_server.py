@@ -122,6 +122,18 @@ def test_malformed_input_gets_error_and_connection_survives(client, robot, line,
     assert_still_usable(client, robot)
 
 
+def test_internal_errors_are_logged_with_traceback(client, robot, caplog):
+    with caplog.at_level("ERROR", logger="fetchd.daemon"):
+        with pytest.raises(RemoteError) as e:
+            client.call("boom")
+    assert e.value.code == rpc.INTERNAL_ERROR
+    assert any(r.exc_info and "wheel fell off" in str(r.exc_info[1]) for r in caplog.records)
+    with pytest.raises(RemoteError) as e:
+        client.call("weird")
+    assert e.value.code == rpc.INTERNAL_ERROR and "not JSON-serialisable" in e.value.message
+    assert_still_usable(client, robot)
+
+
 def test_oversize_message_rejected_then_connection_continues(client, robot):
     big = b'{"jsonrpc":"2.0","id":1,"method":"drive","params":{"linear":0.1,"angular":0,"pad":"'
     client.send_raw(big + b"x" * (rpc.MAX_MESSAGE_BYTES + 10) + b'"}}\n')
