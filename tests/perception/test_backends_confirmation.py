@@ -1,4 +1,5 @@
-"""Detector choice from config, the simulator's ground-truth backend, and target confirmation."""
+"""Detector choice from config, the simulator's ground-truth backend (and its boxes from a
+segmentation image), and target confirmation."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from fetchd.perception.backends import GroundTruthDetector, make_detector
 from fetchd.perception.confirmation import TargetConfirmer
 from fetchd.perception.errors import ModelError
 from fetchd.perception.results import Detection
+from fetchd.perception.sim_truth import PYBULLET_OBJECT_MASK, boxes_from_segmentation
 
 
 def det(name, conf=1.0, cid=0):
@@ -85,3 +87,39 @@ def test_reset_and_min_confidence():
     assert not c.is_confirmed("cup", 0.1)
     with pytest.raises(ValueError):
         TargetConfirmer(frames=0)
+
+
+# -- ground truth from a segmentation image ----------------------------------------------------
+
+def test_boxes_from_segmentation_visible_parts_only():
+    seg = np.full((100, 200), -1, np.int32)
+    seg[10:30, 20:60] = 5            # a banana, fully visible
+    seg[50:90, 100:150] = 7          # a cup ...
+    seg[50:90, 130:150] = 2          # ... whose right part a wall (body 2, not listed) hides
+    seg[0:2, 0:2] = 9                # a bowl showing 4 pixels: too few
+    dets = boxes_from_segmentation(seg, {5: "banana", 7: "cup", 9: "bowl", 11: "apple"})
+    by = {d.class_name: d for d in dets}
+    assert set(by) == {"banana", "cup"}
+    assert by["banana"].box == (20.0, 10.0, 60.0, 30.0) and by["banana"].class_id == 46
+    assert by["cup"].box == (100.0, 50.0, 130.0, 90.0) and by["cup"].confidence == 1.0
+
+
+def test_boxes_from_pybullet_object_and_link_ids():
+    seg = np.full((10, 10), -1, np.int64)
+    seg[2:4, 2:4] = 5 + ((3 + 1) << 24)          # body 5, link 3
+    dets = boxes_from_segmentation(seg, {5: "cup"}, min_pixels=1, body_id_mask=PYBULLET_OBJECT_MASK)
+    assert [d.box for d in dets] == [(2.0, 2.0, 4.0, 4.0)]
+
+
+def test_segmentation_feeds_the_ground_truth_backend():
+    seg = np.full((48, 64), -1, np.int32)
+    seg[5:25, 5:25] = 3
+    d = GroundTruthDetector(lambda frame: boxes_from_segmentation(seg, {3: "sports ball"}))
+    assert [x.class_name for x in d.detect(np.zeros((48, 64, 3), np.uint8))] == ["sports ball"]
+
+
+def test_segmentation_errors():
+    with pytest.raises(ValueError, match="not a detector class"):
+        boxes_from_segmentation(np.zeros((4, 4), int), {0: "unicorn"})
+    with pytest.raises(ValueError, match="H×W"):
+        boxes_from_segmentation(np.zeros((4, 4, 3), int), {})
