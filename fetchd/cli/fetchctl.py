@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import Any, Callable, TextIO
 
+from ..daemon.rpc import TOO_MANY_CLIENTS
 from ..daemon.client import (ConnectionLost, DaemonNotRunning, PermissionDenied, RemoteError,
                              RpcClient, resolve_socket_path)
 
@@ -42,7 +43,8 @@ exit codes:
   0  ok
   1  the daemon returned an error (e.g. command rejected)
   2  usage error
-  3  daemon not reachable (not running, stale socket, connection lost)
+  3  daemon not reachable (not running, stale socket, connection lost,
+     or it already serves daemon.max_clients clients)
   4  permission denied (socket mode or peer allow-list)
 """
 
@@ -339,7 +341,8 @@ def main(argv: list[str] | None = None, out: TextIO | None = None,
         return EXIT_PERMISSION
     except RemoteError as exc:
         print(f"fetchctl: {cmd.name}: {exc.message}", file=err)
-        return EXIT_REMOTE_ERROR
+        # "too many clients" is about reaching the daemon, not about the command
+        return EXIT_UNREACHABLE if exc.code == TOO_MANY_CLIENTS else EXIT_REMOTE_ERROR
     except (ConnectionLost, TimeoutError) as exc:
         print(f"fetchctl: {exc}", file=err)
         return EXIT_UNREACHABLE

@@ -313,7 +313,7 @@ def register_session_methods(table: MethodTable) -> None:
     """``subscribe``/``unsubscribe``/``methods``: they act on the connection, not the robot."""
 
     def subscribe(p: dict[str, Any], session: Session) -> Any:
-        kinds = p["kinds"]
+        kinds = p["kinds"] or None      # absent, null or [] all mean every kind
         session.subscribe(kinds)
         return {"subscribed": True, "kinds": kinds}
 
@@ -323,7 +323,7 @@ def register_session_methods(table: MethodTable) -> None:
 
     table.register("subscribe", subscribe, [
         Param("kinds", "string[]", required=False, nullable=True,
-              doc="event kinds to receive (state, fault, loop, ...); default: all")],
+              doc="event kinds to receive (state, fault, loop, ...); absent/null/[]: all")],
         doc="receive events as 'event' notifications on this connection", session=True)
     table.register("unsubscribe", unsubscribe, [], doc="stop receiving events", session=True)
     table.register("methods", lambda p, s: [table.get(n).describe() for n in table.names()],

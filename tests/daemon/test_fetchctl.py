@@ -12,6 +12,7 @@ import threading
 import pytest
 
 from fetchd.cli import fetchctl
+from fetchd.daemon.client import RpcClient
 from fetchd.cli.fetchctl import (EXIT_OK, EXIT_PERMISSION, EXIT_REMOTE_ERROR, EXIT_UNREACHABLE,
                                  EXIT_USAGE, format_status, main)
 from rpc_helpers import start_server
@@ -98,6 +99,17 @@ def test_permission_denied_exit_4(robot, sockdir):
         code, _, err = run("--socket", srv.address, "drive", "0.1", "0")
         assert code == EXIT_PERMISSION and "permission denied: uid" in err
         assert robot.drive_calls == []
+    finally:
+        srv.stop()
+
+
+def test_too_many_clients_is_unreachable(robot, sockdir):
+    srv = start_server(robot, str(sockdir / "s.sock"), max_clients=1)
+    try:
+        with RpcClient.connect(srv.address, timeout=5) as hog:
+            hog.call("ping")
+            code, _, err = run("--socket", srv.address, "status")
+        assert code == EXIT_UNREACHABLE and "too many clients" in err
     finally:
         srv.stop()
 
