@@ -235,6 +235,16 @@ class _Placer:
             return x, y
         return None
 
+    def place_any(self, rooms, first: int, radius: float, margin: float = 0.25):
+        """Try room ``first``, then every other room in order; None only if no room has space."""
+        order = [first] + [i for i in range(len(rooms)) if i != first]
+        for m in (margin, 0.05):          # a crowded home: accept tighter spacing before giving up
+            for i in order:
+                spot = self.place(rooms[i], radius, m, tries=120)
+                if spot is not None:
+                    return spot
+        return None
+
 
 def _split_rooms(rng, rect, depth: int, rooms: list, walls_out: list, doors: list) -> None:
     x0, y0, x1, y1 = rect
@@ -306,26 +316,19 @@ def random_home(seed: int, tag_ids: tuple[int, ...] = (0,)) -> WorldSpec:
             else:
                 objects.append(ObjectSpec(f"{cls}_1", cls, x, y, t.top, float(rng.uniform(-math.pi, math.pi))))
         if not on_table:
-            room = rooms[int(rng.integers(0, len(rooms)))]
-            spot = placer.place(room, 0.12, margin=0.35)
-            if spot is None:
-                spot = placer.place(start_room, 0.12, margin=0.35)
+            spot = placer.place_any(rooms, int(rng.integers(0, len(rooms))), 0.12, margin=0.35)
             if spot is None:
                 raise RuntimeError(f"seed {seed}: no floor space for the {cls}")
             objects.append(ObjectSpec(f"{cls}_1", cls, spot[0], spot[1], 0.0, float(rng.uniform(-math.pi, math.pi))))
     bins = []
     for tag in tag_ids:
-        room = rooms[int(rng.integers(0, len(rooms)))]
-        spot = placer.place(room, 0.3)
+        spot = placer.place_any(rooms, int(rng.integers(0, len(rooms))), 0.3)
         if spot is None:
             raise RuntimeError(f"seed {seed}: no floor space for the bin of tag {tag}")
         bins.append(BinSpec(f"bin_tag{tag}", int(tag), spot[0], spot[1], float(rng.uniform(-math.pi, math.pi))))
     people = []
     for k, face in enumerate(("astronaut", "grace_hopper")):
-        room = rooms[(k + 1) % len(rooms)]
-        spot = placer.place(room, 0.3)
-        if spot is None:
-            spot = placer.place(rooms[0], 0.3)
+        spot = placer.place_any(rooms, (k + 1) % len(rooms), 0.3)
         if spot is None:
             raise RuntimeError(f"seed {seed}: no floor space for person {face}")
         people.append(PersonSpec(f"person_{face}", face, spot[0], spot[1], float(rng.uniform(-math.pi, math.pi)),

@@ -1,0 +1,84 @@
+"""The lockstep sim clock: sleeping steps physics; the camera renders off the pacing thread at exact times."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import pytest
+
+from fetchd.clock import Clock
+from fetchd.sim_driver.camera import SimCamera
+
+from .helpers import lab, make_sim
+
+
+@pytest.fixture
+def sim():
+    s = make_sim(lab())
+    yield s
+    s.close()
+
+
+def test_sleep_until_steps_physics_to_the_first_step_at_or_after_t(sim):
+    clock = sim.clock
+    assert isinstance(clock, Clock) and clock.realtime is False
+    assert clock.now() == 0.0
+    clock.sleep_until(0.02)
+    assert clock.steps == math.ceil(0.02 * 240) == 5
+    assert clock.now() == pytest.approx(5 / 240)
+    clock.sleep_until(0.01)                      # the past: returns at once, time does not move
+    assert clock.steps == 5
+    clock.advance(1.0)
+    assert clock.steps == 5 + 240
+
+
+def test_time_only_moves_when_someone_waits(sim):
+    pose = sim.robot_pose2d()
+    assert sim.clock.now() == 0.0 and sim.robot_pose2d() == pose
+
+
+def test_control_loop_runs_in_lockstep_without_overruns(sim):
+    from fetchd.control.loop import ControlLoop
+    ticks = []
+    loop = ControlLoop(sim.clock, 50.0, ticks.append)
+    for _ in range(100):
+        loop.step()
+    assert len(ticks) == 100 and loop.stats.overruns == 0
+    periods = [b - a for a, b in zip(ticks, ticks[1:])]
+    assert all(abs(p - 0.02) <= sim.clock.dt + 1e-9 for p in periods)
+    assert ticks[-1] == pytest.approx(99 * 0.02, abs=sim.clock.dt)
+
+
+def test_camera_frames_render_at_exact_times_while_another_thread_paces(sim):
+    """The reader blocks on the clock; the pacer's stepping pauses at each capture time."""
+    camera = SimCamera(sim, sim.clock)
+    camera.open()
+    stamps, errors = [], []
+
+    def reader():
+        try:
+            for _ in range(5):
+                stamps.append(camera.read(2.0).stamp)
+        except Exception as exc:  # surfaced by the assertion below
+            errors.append(exc)
+
+    sim.clock.sleep_until(0.0)                    # this thread is the pacer from now on
+    worker = threading.Thread(target=reader)
+    worker.start()
+    while worker.is_alive() and sim.clock.now() < 3.0:
+        sim.clock.sleep_until(sim.clock.now() + 0.02)
+    worker.join(timeout=30.0)
+    assert not errors, errors
+    expected = [math.ceil(k * 0.2 * 240 - 1e-6) / 240 for k in range(5)]
+    assert stamps == pytest.approx(expected, abs=1e-9)
+    assert sim.clock.now() < 0.85, "the pacer stepped on while the reader was done"
+
+
+def test_camera_read_steps_the_clock_itself_when_nobody_paces(sim):
+    camera = SimCamera(sim, sim.clock)
+    camera.open()
+    frames = [camera.read(1.0) for _ in range(3)]
+    assert [f.stamp for f in frames] == pytest.approx([0.0, 0.2, 0.2 + 0.2], abs=sim.clock.dt)
+    assert sim.clock.now() == pytest.approx(frames[-1].stamp)
+    assert camera.frames_rendered == 3
