@@ -86,3 +86,23 @@ def test_iou_threshold_agrees(ours, theirs, bus_path):
     img = cv2.imread(str(bus_path))
     for iou in (0.3, 0.7):
         _check(ours, theirs, img, 0.1, iou, "bus.jpg")
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_nms_matches_ultralytics_class_offset_torchvision_nms(seed):
+    """Our exact per-class NMS against what Ultralytics runs: torchvision NMS on class-offset boxes."""
+    import torch
+    import torchvision
+
+    from fetchd.perception.nms import nms
+
+    rng = np.random.default_rng(seed)
+    n = 3000
+    xy = rng.uniform(0, 600, (n, 2))
+    boxes = np.concatenate([xy, xy + rng.uniform(4, 120, (n, 2))], 1).astype(np.float32)
+    scores = rng.uniform(0.25, 1.0, n).astype(np.float32)
+    classes = rng.integers(0, 80, n)
+    theirs = torchvision.ops.nms(torch.from_numpy(boxes) + torch.from_numpy(classes[:, None] * 7680.0).float(),
+                                 torch.from_numpy(scores), 0.45).numpy()
+    ours = nms(boxes, scores, 0.45, class_ids=classes)
+    assert ours.tolist() == theirs.tolist()
