@@ -125,6 +125,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "command_timeout": Field(0.5, number(0.02, 10.0), "seconds a motion command lasts unless renewed"),
         "stall_timeout": Field(0.2, number(0.02, 5.0), "stall watchdog: stop everything if the loop has not ticked for this long"),
         "health_rate_hz": Field(10.0, number(0.1, 100.0), "how often the loop polls device health"),
+        "realtime_priority": Field(10, integer(0, 99), "SCHED_FIFO priority of the loop thread (0: ordinary scheduling)"),
+        "switch_interval_ms": Field(0.5, number(0.05, 10.0), "Python GIL switch interval; lower keeps the loop on time beside busy threads"),
     },
     "limits": {
         "max_linear": Field(0.5, number(0.0, 5.0, lo_open=True), "base linear speed limit, m/s"),

@@ -30,12 +30,14 @@ class ControlLoop:
     """Calls ``tick(now)`` at ``rate_hz`` on ``clock``, on its own thread or step by step."""
 
     def __init__(self, clock: Clock, rate_hz: float, tick: Callable[[float], None],
-                 name: str = "fetchd-control") -> None:
+                 name: str = "fetchd-control",
+                 on_thread_start: Callable[[], None] | None = None) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz must be a positive finite number, got {rate_hz!r}")
         self.clock = clock
         self.period = 1.0 / rate_hz
         self._tick = tick
+        self._on_thread_start = on_thread_start
         self.stats = LoopStats(self.period)
         self._name = name
         self._next: float | None = None
@@ -75,6 +77,8 @@ class ControlLoop:
     def run(self) -> None:
         """Tick until ``stop()``; an exception in a tick ends the loop and is kept in ``error``."""
         try:
+            if self._on_thread_start is not None:
+                self._on_thread_start()
             while not self._stop.is_set():
                 self.step()
         except BaseException as exc:  # the stall watchdog and daemon react to a dead loop

@@ -23,6 +23,7 @@ from ..drivers.types import Health, HealthState, Odometry, Pose2D
 from ..errors import CommandRejected
 from ..events import EventBus
 from .loop import ControlLoop
+from .realtime import enter_realtime, set_switch_interval
 from .safety import Limits, MotionSafety
 from .watchdog import StallWatchdog
 
@@ -41,7 +42,8 @@ class Robot:
         ctl = config["control"]
         self.command_timeout = float(ctl["command_timeout"])
         self.safety = MotionSafety(Limits.from_config(config), self.command_timeout)
-        self.loop = ControlLoop(self.clock, ctl["rate_hz"], self._tick)
+        self.loop = ControlLoop(self.clock, ctl["rate_hz"], self._tick,
+                                on_thread_start=lambda: enter_realtime(ctl["realtime_priority"]))
         self.watchdog = StallWatchdog(ctl["stall_timeout"], self._on_stall, wall_clock)
         self._health_period = 1.0 / ctl["health_rate_hz"]
         self._next_health = -math.inf
@@ -58,6 +60,7 @@ class Robot:
     # -- lifecycle ----------------------------------------------------------------
     def start(self) -> None:
         """Start the loop and the stall watchdog (drivers must already be open)."""
+        set_switch_interval(self.config["control"]["switch_interval_ms"])
         self.loop.start()
         self.watchdog.start()
 
@@ -126,7 +129,7 @@ class Robot:
             "command": None if cmd is None else {
                 "linear": cmd.linear, "angular": cmd.angular,
                 "remaining": max(0.0, cmd.deadline - self.clock.now()), "source": cmd.source},
-            "loop": self.loop.stats.to_dict(),
+            "loop": self.loop.stats.to_dict(max_age=0.1),
             "estop": {"latched": self.safety.estop_reason is not None,
                       "reason": self.safety.estop_reason},
             "fault": self.safety.fault_reason,

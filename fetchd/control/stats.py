@@ -9,6 +9,7 @@ thread; percentiles are computed by whoever asks (the socket thread).
 from __future__ import annotations
 
 import threading
+import time
 from collections import deque
 
 import numpy as np
@@ -51,6 +52,7 @@ class LoopStats:
         self.ticks = 0
         self.overruns = 0
         self._lock = threading.Lock()
+        self._cached: tuple[float, dict] | None = None
 
     def record(self, period: float | None, exec_time: float) -> None:
         if period is not None:
@@ -64,8 +66,20 @@ class LoopStats:
         with self._lock:
             self.overruns += n
 
-    def to_dict(self) -> dict:
-        """The ``loop`` block of ``status``: milliseconds, counters."""
+    def to_dict(self, max_age: float = 0.0) -> dict:
+        """The ``loop`` block of ``status``: milliseconds, counters.
+
+        ``max_age`` (wall seconds) lets frequent callers reuse a recent summary:
+        percentiles over the window cost far more than a status reply should,
+        and every cycle spent here is taken from the loop's interpreter time.
+        """
+        if max_age > 0 and self._cached is not None and time.monotonic() - self._cached[0] < max_age:
+            return dict(self._cached[1])
+        out = self._summarise()
+        self._cached = (time.monotonic(), out)
+        return dict(out)
+
+    def _summarise(self) -> dict:
         per, err, exe = self.period.summary(), self.period_error.summary(), self.exec_time.summary()
         with self._lock:
             ticks, overruns = self.ticks, self.overruns
