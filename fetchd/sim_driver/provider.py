@@ -72,6 +72,18 @@ class SimProvider(DriverProvider):
         self.created[kind] = device
         return device
 
+    def groundtruth_source(self) -> Callable[[Any], list]:
+        """The ``groundtruth`` source for ``perception.detector = "sim_groundtruth"``.
+
+        Needs the camera to exist (created by the daemon); frames rendered from
+        now on keep their segmentation masks. Logs loudly that truth is in use.
+        """
+        from .groundtruth_detector import SimGroundTruthDetector
+        camera = self.created.get("camera")
+        if camera is None:
+            raise DriverUnavailable("sim_groundtruth needs the sim camera: set drivers.camera to 'sim'")
+        return SimGroundTruthDetector(camera).source
+
     def rpc_methods(self) -> dict[str, Callable[[dict], Any]]:
         return {"sim_truth": self._sim_truth}
 
