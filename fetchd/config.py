@@ -183,6 +183,54 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "drop_frame_prob": Field(0.0, number(0.0, 0.95), "fault: probability that a camera frame is dropped"),
         "tag_ids": Field([0], int_list(), "AprilTag tag36h11 ids of the bins placed in the world (one bin each)"),
     },
+    "navigation": {
+        "mode": Field("mapped", one_of("mapped", "vision"),
+                      "'mapped': occupancy grid, frontiers, A* and path following; 'vision': rotate, "
+                      "centre the target and drive to it (no map, slow, reactive stop only)"),
+        "grid_size": Field(300, integer(20, 4000), "occupancy grid side, cells (the grid is centred on the start pose)"),
+        "resolution": Field(0.05, number(0.005, 1.0), "occupancy grid cell size, m"),
+        "obstacle_min_z": Field(0.10, number(-1.0, 5.0), "depth hits below this height (m above the floor) are floor, not obstacles"),
+        "obstacle_max_z": Field(0.80, number(0.0, 5.0), "depth hits above this height are ceiling or table undersides, not obstacles"),
+        "ray_min": Field(0.4, number(0.0, 20.0), "depth returns nearer than this (m from the camera) are ignored"),
+        "ray_max": Field(5.0, number(0.1, 50.0), "depth rays are used up to this range (m); beyond it they only clear space"),
+        "rays_per_frame": Field(4800, integer(1, 1_000_000), "rays cast per depth frame, on equally spaced image columns and rows"),
+        "log_odds_hit": Field(0.85, number(0.0, 10.0, lo_open=True), "log-odds added to a cell hit in a frame"),
+        "log_odds_miss": Field(-0.4, number(-10.0, 0.0), "log-odds added to a cell a ray passed through in a frame (and not hit)"),
+        "log_odds_limit": Field(4.0, number(0.1, 50.0), "cell log-odds are clamped to [-limit, limit] so the map can change its mind"),
+        "occupied_log_odds": Field(0.6, number(0.0, 50.0), "a cell with log-odds at or above this is occupied"),
+        "free_log_odds": Field(-0.35, number(-50.0, 0.0), "a cell with log-odds at or below this is free"),
+        "min_viewpoint_angle_deg": Field(20.0, number(0.0, 180.0), "a hit certifies a cell when its bearing from the cell differs this much from the first hit's"),
+        "min_viewpoint_baseline": Field(0.5, number(0.0, 100.0), "... or when its camera stood at least this far (m) from the first hit's camera"),
+        "min_frontier_cells": Field(8, integer(1, 100000), "frontier clusters smaller than this are discarded"),
+        "frontier_min_robot_dist": Field(1.0, number(0.0, 100.0), "frontier clusters whose goal is nearer the robot than this (m) are discarded"),
+        "frontier_obstacle_clearance": Field(0.35, number(0.0, 10.0), "frontier clusters whose goal is nearer an obstacle than this (m) are discarded"),
+        "frontier_unknown_radius": Field(1.0, number(0.05, 20.0), "radius (m) around a frontier goal over which unknown area is counted for its score"),
+        "frontier_timeout": Field(30.0, number(0.1, 3600.0), "seconds a frontier may go without progress before it is blacklisted"),
+        "frontier_progress": Field(0.25, number(0.0, 100.0), "metres nearer a frontier the robot must get to count as progress"),
+        "frontier_blacklist_radius": Field(0.5, number(0.0, 100.0), "frontier goals within this distance (m) of a blacklisted one are blacklisted too"),
+        "sighting_radius": Field(1.5, number(0.0, 100.0), "frontiers within this distance (m) of the last target sighting are preferred"),
+        "sighting_bonus": Field(10.0, number(1.0, 1e6), "score multiplier of frontiers near the last target sighting"),
+        "astar_max_expansions": Field(50000, integer(1, 100_000_000), "A* gives up after expanding this many cells"),
+        "robot_radius": Field(0.25, number(0.0, 5.0), "obstacles are inflated by this clearance radius (m) before planning"),
+        "waypoint_spacing": Field(1.0, number(0.05, 100.0), "planned paths are simplified to about one waypoint per this many metres"),
+        "waypoint_tolerance": Field(0.15, number(0.01, 10.0), "a waypoint counts as reached within this distance (m)"),
+        "heading_gain": Field(1.5, number(0.0, 100.0, lo_open=True), "proportional gain from heading error (rad) to angular speed (rad/s)"),
+        "rotate_in_place_deg": Field(45.0, number(0.0, 180.0), "heading errors above this turn in place before driving on"),
+        "cruise_speed": Field(0.3, number(0.0, 5.0, lo_open=True), "path-following linear speed, m/s"),
+        "max_turn_rate": Field(1.0, number(0.0, 10.0, lo_open=True), "navigation angular speed limit, rad/s"),
+        "command_duration": Field(0.3, number(0.02, 10.0), "duration (s) of each navigation drive command; renewed every update"),
+        "reactive_stop_dist": Field(0.4, number(0.0, 10.0), "stop and replan when an obstacle in the forward corridor is nearer than this (m)"),
+        "reactive_corridor_margin": Field(0.05, number(0.0, 5.0), "the forward corridor is the robot's width plus this margin each side (m)"),
+        "standoff": Field(0.35, number(0.0, 10.0), "approach stops when the target is within this distance (m)"),
+        "drift_stop_px": Field(60, integer(0, 10000), "approach: target this far (px) off the image centre stops the robot to re-centre"),
+        "drift_resume_px": Field(40, integer(0, 10000), "approach: re-centring ends (and a replan follows) within this many px"),
+        "align_turn_rate": Field(0.4, number(0.0, 10.0, lo_open=True), "turn rate (rad/s) while re-centring a drifting target"),
+        "target_lost_timeout": Field(3.0, number(0.0, 600.0), "approach and vision mode: seconds without a sighting before the target counts as lost"),
+        "vision_speed": Field(0.12, number(0.0, 5.0, lo_open=True), "vision mode: forward speed (m/s); slow, since it has no map"),
+        "vision_scan_rate": Field(0.5, number(0.0, 10.0, lo_open=True), "vision mode: turn rate (rad/s) while scanning for the target"),
+        "vision_slow_dist": Field(1.0, number(0.0, 100.0), "vision mode: speed ramps down linearly inside this distance (m) of the standoff"),
+        "vision_blocked_timeout": Field(5.0, number(0.0, 600.0), "vision mode: seconds stopped by the reactive check before giving up"),
+    },
 }
 
 
@@ -218,6 +266,12 @@ def merge(base: Mapping[str, Any], overlay: Mapping[str, Any], source: str = "co
 
 def _check_cross(cfg: Mapping[str, Any], source: str) -> None:
     """Rules that involve more than one key."""
+    nav = cfg["navigation"]
+    for lo, hi in (("obstacle_min_z", "obstacle_max_z"), ("ray_min", "ray_max"),
+                   ("drift_resume_px", "drift_stop_px"), ("free_log_odds", "occupied_log_odds")):
+        if not nav[lo] < nav[hi]:
+            raise ConfigError(f"{source}: navigation.{lo} = {nav[lo]!r} must be below "
+                              f"navigation.{hi} = {nav[hi]!r}")
     period = 1.0 / cfg["control"]["rate_hz"]
     if cfg["control"]["stall_timeout"] < 2 * period:
         raise ConfigError(
