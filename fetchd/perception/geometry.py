@@ -41,7 +41,7 @@ from ..drivers.types import Intrinsics, Pose2D
 
 __all__ = ["DepthEstimate", "backproject", "project", "box_depth", "box_point",
            "pose2d_matrix", "matrix_pose2d", "invert_transform", "transform_points",
-           "camera_to_world", "register_depth", "shifted_depth_intrinsics"]
+           "camera_to_world", "register_depth", "shifted_depth_intrinsics", "DepthRegistration"]
 
 
 # ---------------------------------------------------------------- pinhole
@@ -259,3 +259,21 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
     np.minimum.at(zbuf, flat, zc[keep])
     zbuf[np.isinf(zbuf)] = np.nan
     return zbuf.reshape(h, w).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class DepthRegistration:
+    """How a driver's depth image relates to its colour image: the depth camera's
+    intrinsics and the depth → colour extrinsic (identity when None).
+
+    Held by whoever knows the camera (a RealSense driver reads both from the
+    device; a test of the sim's misregistration knob uses
+    :func:`shifted_depth_intrinsics`) and applied once per frame, before any
+    box is localised in it.
+    """
+
+    depth_intrinsics: Intrinsics
+    color_from_depth: np.ndarray | None = None
+
+    def apply(self, depth: np.ndarray, color_intr: Intrinsics) -> np.ndarray:
+        return register_depth(depth, self.depth_intrinsics, color_intr, self.color_from_depth)
