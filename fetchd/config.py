@@ -123,6 +123,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
     "control": {
         "rate_hz": Field(50.0, number(1.0, 1000.0), "control loop rate"),
         "command_timeout": Field(0.5, number(0.02, 10.0), "seconds a motion command lasts unless renewed"),
+        "joint_command_timeout": Field(5.0, number(0.05, 60.0), "seconds a head/arm/gripper position command may take unless renewed"),
         "stall_timeout": Field(0.2, number(0.02, 5.0), "stall watchdog: stop everything if the loop has not ticked for this long"),
         "health_rate_hz": Field(10.0, number(0.1, 100.0), "how often the loop polls device health"),
         "realtime_priority": Field(10, integer(0, 99), "SCHED_FIFO priority of the loop thread (0: ordinary scheduling)"),

@@ -19,9 +19,10 @@ from typing import Any, Callable, Mapping
 from ..clock import Clock
 from ..drivers.interfaces import DEVICE_KINDS
 from ..drivers.registry import DriverSet
-from ..drivers.types import Health, HealthState, Odometry, Pose2D
+from ..drivers.types import Health, HealthState, JointLimit, Odometry, Pose2D
 from ..errors import CommandRejected
 from ..events import EventBus
+from .joints import JointSlots, check_targets
 from .loop import ControlLoop
 from .realtime import enter_realtime, set_switch_interval
 from .safety import Limits, MotionSafety
@@ -42,6 +43,7 @@ class Robot:
         ctl = config["control"]
         self.command_timeout = float(ctl["command_timeout"])
         self.safety = MotionSafety(Limits.from_config(config), self.command_timeout)
+        self.joints = JointSlots(float(ctl["joint_command_timeout"]))
         self.loop = ControlLoop(self.clock, ctl["rate_hz"], self._tick,
                                 on_thread_start=lambda: enter_realtime(ctl["realtime_priority"]))
         self.watchdog = StallWatchdog(ctl["stall_timeout"], self._on_stall, wall_clock)
@@ -92,11 +94,40 @@ class Robot:
         return {"linear": cmd.linear, "angular": cmd.angular, "deadline": cmd.deadline,
                 "duration": cmd.deadline - self.clock.now()}
 
+    def move_head(self, pan: float, tilt: float, duration: float | None = None,
+                  source: str = "rpc") -> dict:
+        """Point the head; the move must finish within ``duration`` (default: the joint timeout)."""
+        targets = check_targets("head", {"pan": pan, "tilt": tilt}, self.drivers["head"].limits)
+        return self._put_joints("head", targets, duration, source)
+
+    def move_arm(self, targets: Mapping[str, float], duration: float | None = None,
+                 source: str = "rpc") -> dict:
+        """Move named arm joints (radians); unnamed joints hold."""
+        checked = check_targets("arm", targets, self.drivers["arm"].limits)
+        return self._put_joints("arm", checked, duration, source)
+
+    def set_gripper(self, aperture: float, duration: float | None = None, source: str = "rpc") -> dict:
+        """Open or close the gripper to ``aperture`` metres between the fingers."""
+        lo, hi = self.drivers["arm"].gripper_range
+        checked = check_targets("gripper", {"aperture": aperture},
+                                {"aperture": JointLimit(lo, hi, math.inf)})
+        return self._put_joints("gripper", checked, duration, source)
+
+    def _put_joints(self, device: str, targets: dict, duration: float | None, source: str) -> dict:
+        duration = self.joints.check_duration(duration)
+        if not self.loop.first_tick.is_set() or self._stopping:
+            raise CommandRejected(f"the robot is not accepting motion (state {self._state})")
+        self.safety.check_can_move()
+        cmd = self.joints.put(device, targets, self.clock.now() + duration, source)
+        return {"device": device, "targets": cmd.targets, "deadline": cmd.deadline}
+
     def stop(self) -> None:
         self.safety.stop()
+        self.joints.clear()
 
     def estop(self, reason: str = "e-stop requested") -> None:
         self.safety.estop(reason)
+        self.joints.clear()
         self.drivers.stop_all()
         self.events.publish("estop", latched=True, reason=reason)
         self._set_state("estop", reason)
@@ -155,9 +186,28 @@ class Robot:
             self._output = (v, w)
         except Exception as exc:
             self._fault("base", f"command failed: {exc}")
+        self._forward_joints(now)
         self._update_state(now)
         for hook in self.tick_hooks:
             hook(now)
+
+    def _forward_joints(self, now: float) -> None:
+        """Send live head/arm/gripper commands with a two-tick driver deadline."""
+        if self.safety.estop_reason is not None or self.safety.fault_reason is not None:
+            self.joints.clear()
+            return
+        short = now + 2 * self.loop.period
+        for device, send in (
+                ("head", lambda c, d: self.drivers["head"].set_target(c.targets["pan"], c.targets["tilt"], d)),
+                ("arm", lambda c, d: self.drivers["arm"].set_joint_targets(c.targets, d)),
+                ("gripper", lambda c, d: self.drivers["arm"].set_gripper(c.targets["aperture"], d))):
+            cmd = self.joints.live(device, now)
+            if cmd is None:
+                continue
+            try:
+                send(cmd, min(short, cmd.deadline))
+            except Exception as exc:
+                self._fault("head" if device == "head" else "arm", f"{device} command failed: {exc}")
 
     def _read_odometry(self) -> None:
         try:

@@ -94,11 +94,16 @@ class MotionSafety:
         """Validate and store a command lasting ``duration`` from ``now``; renews any previous one."""
         duration = self.validate(linear, angular, duration)
         with self._lock:
-            self._check_can_move()
+            self._check_locked()
             self._cmd = DriveCommand(float(linear), float(angular), now + duration, source)
             return self._cmd
 
-    def _check_can_move(self) -> None:
+    def check_can_move(self) -> None:
+        """Raise CommandRejected while an e-stop or fault is latched."""
+        with self._lock:
+            self._check_locked()
+
+    def _check_locked(self) -> None:
         if self._estop_reason is not None:
             raise CommandRejected(f"e-stop is latched ({self._estop_reason}); "
                                   f"call reset_estop first")

@@ -297,6 +297,22 @@ def robot_methods(robot: Any, table: MethodTable | None = None) -> MethodTable:
         Param("duration", "number", required=False, nullable=True, min=0.0,
               min_exclusive=True, doc="seconds; default and maximum: the command timeout"),
     ], doc="drive the base at a velocity until the duration passes", blocking=False)
+    table.register("head", lambda p: robot.move_head(p["pan"], p["tilt"], p["duration"]), [
+        Param("pan", "number", doc="rad, left positive"),
+        Param("tilt", "number", doc="rad, up positive"),
+        Param("duration", "number", required=False, nullable=True, min=0.0, min_exclusive=True,
+              doc="seconds the move may take; default and maximum: control.joint_command_timeout"),
+    ], doc="point the pan/tilt head", blocking=False)
+    table.register("arm", lambda p: robot.move_arm(p["joints"], p["duration"]), [
+        Param("joints", "object", doc="joint name -> target (rad), e.g. {\"shoulder\": 0.3}"),
+        Param("duration", "number", required=False, nullable=True, min=0.0, min_exclusive=True,
+              doc="seconds the move may take; default and maximum: control.joint_command_timeout"),
+    ], doc="move arm joints; joints not named hold", blocking=False)
+    table.register("gripper", lambda p: robot.set_gripper(p["aperture"], p["duration"]), [
+        Param("aperture", "number", doc="metres between the fingers"),
+        Param("duration", "number", required=False, nullable=True, min=0.0, min_exclusive=True,
+              doc="seconds the move may take"),
+    ], doc="open or close the gripper", blocking=False)
     table.register("stop", stop, [], doc="command zero velocity now", blocking=False)
     table.register("estop", estop, [
         Param("reason", "string", required=False, default="estop requested over RPC",

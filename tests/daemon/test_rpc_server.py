@@ -90,7 +90,7 @@ MALFORMED = [
     (b'{"jsonrpc":"2.0","id":1,"method":"drive","params":"fast"}\n', rpc.INVALID_REQUEST,
      '"params" must be an object or an array'),
     (b"[]\n", rpc.INVALID_REQUEST, "empty batch"),
-    (req("fly"), rpc.METHOD_NOT_FOUND, "available: boom, drive, estop"),
+    (req("fly"), rpc.METHOD_NOT_FOUND, "available: arm, boom, drive, estop"),
     (req("drive", {"linear": "fast", "angular": 0}), rpc.INVALID_PARAMS,
      "param 'linear' must be a finite number, got a string"),
     (req("drive", {"linear": True, "angular": 0}), rpc.INVALID_PARAMS, "got a boolean"),

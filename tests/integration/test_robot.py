@@ -115,3 +115,41 @@ def test_status_shape():
     assert set(s["pose"]) == {"x", "y", "theta"}
     assert {"rate_hz", "p50_ms", "p99_ms", "overruns"} <= set(s["loop"])
     assert s["loop"]["rate_hz"] == 50.0
+
+
+def test_head_and_arm_commands_reach_the_devices_and_respect_limits():
+    robot, clock, _ = make_robot()
+    robot.move_head(0.5, -0.4, 2.0)
+    robot.move_arm({"shoulder": 0.3, "elbow": -0.2}, 3.0)
+    robot.set_gripper(0.05, 2.0)
+    run_until(robot, clock, clock.now() + 2.0)
+    head = robot.drivers["head"].state()
+    assert (head.pan, head.tilt) == (pytest.approx(0.5, abs=1e-3), pytest.approx(-0.4, abs=1e-3))
+    joints = robot.drivers["arm"].joint_state().as_dict()
+    assert joints["shoulder"] == pytest.approx(0.3, abs=1e-3)
+    assert joints["elbow"] == pytest.approx(-0.2, abs=1e-3)
+    assert robot.drivers["arm"].gripper().aperture == pytest.approx(0.05, abs=1e-3)
+    with pytest.raises(CommandRejected, match=r"head: pan = 3 is out of range: allowed \[-1.571, 1.571\]"):
+        robot.move_head(3.0, 0.0)
+    with pytest.raises(CommandRejected, match="unknown joint 'knee'"):
+        robot.move_arm({"knee": 0.1})
+    with pytest.raises(CommandRejected, match="gripper: aperture = 0.2 is out of range"):
+        robot.set_gripper(0.2)
+    with pytest.raises(CommandRejected, match="not a finite number"):
+        robot.move_arm({"waist": math.nan})
+
+
+def test_joint_command_lapses_and_estop_freezes_the_head():
+    robot, clock, _ = make_robot()
+    robot.move_head(1.5, 0.0, 0.1)      # far target, tiny time allowance: the move lapses
+    run_until(robot, clock, clock.now() + 1.0)
+    pan_after_lapse = robot.drivers["head"].state().pan
+    assert 0.0 < pan_after_lapse < 1.0
+    robot.move_head(-1.5, 0.0, 5.0)
+    robot.loop.step()
+    robot.estop("test")
+    pan_at_estop = robot.drivers["head"].state().pan
+    run_until(robot, clock, clock.now() + 1.0)
+    assert robot.drivers["head"].state().pan == pytest.approx(pan_at_estop, abs=1e-6)
+    with pytest.raises(CommandRejected, match="e-stop is latched"):
+        robot.move_head(0.0, 0.0)
