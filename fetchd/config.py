@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -103,6 +104,43 @@ def abs_path(v: Any) -> str | None:
     return None
 
 
+TAG_FAMILIES = ("tag36h11", "tag25h9", "tag16h5", "tagCircle21h7", "tagCircle49h12",
+                "tagStandard41h12", "tagStandard52h13", "tagCustom48h12")
+
+
+def tag_destinations(v: Any) -> str | None:
+    """A list of ``{id = N, name = "..."}`` tables: unique ids, unique names (case-folded)."""
+    shape = 'must be a list of tables like {id = 2, name = "banana bin"}'
+    if not isinstance(v, list):
+        return shape
+    ids: set[int] = set()
+    names: set[str] = set()
+    for i, item in enumerate(v):
+        if not isinstance(item, Mapping) or set(item) != {"id", "name"}:
+            return f"{shape}; item {i} is {item!r} (exactly the keys id and name)"
+        tag, name = item["id"], item["name"]
+        if not isinstance(tag, int) or isinstance(tag, bool) or tag < 0:
+            return f"{shape}; item {i}: id must be an integer >= 0, got {tag!r}"
+        if not isinstance(name, str) or not name.strip():
+            return f"{shape}; item {i}: name must be a non-empty string, got {name!r}"
+        if re.fullmatch(r"\s*tag\s*[:#]?\s*\d+\s*", name, flags=re.I):
+            return f"{shape}; item {i}: name {name!r} reads as a tag id ('tag:N' always means tag N)"
+        key = " ".join(name.lower().split())
+        if tag in ids:
+            return f"{shape}; tag id {tag} is listed twice"
+        if key in names:
+            return f"{shape}; destination name {name!r} is listed twice"
+        ids.add(tag)
+        names.add(key)
+    return None
+
+
+def abs_dir(v: Any) -> str | None:
+    if not isinstance(v, str) or not v.startswith("/"):
+        return "must be an absolute directory path string"
+    return None
+
+
 SCHEMA: dict[str, dict[str, Field]] = {
     "daemon": {
         "socket": Field("/run/fetchd/fetchd.sock", abs_path,
@@ -165,6 +203,27 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "rate_hz": Field(5.0, number(0.1, 60.0), "perception worker rate (frames detected per second, at most)"),
         "confirm_frames": Field(2, integer(1, 100), "frames a target must be detected in to count as confirmed (within perception.confirm_window)"),
         "confirm_window": Field(2.0, number(0.0, 60.0, lo_open=True), "seconds within which perception.confirm_frames detections confirm a target"),
+    },
+    "tags": {
+        "family": Field("tag36h11", one_of(*TAG_FAMILIES), "AprilTag family (pupil-apriltags) of the bin markers"),
+        "size_m": Field(0.173, number(0.005, 2.0), "side of a tag's black square, metres (sets the pose's scale; "
+                        "the simulator's bins carry 0.173 m tags)"),
+        "destinations": Field([], tag_destinations, "tag ids as named destinations, e.g. "
+                              "[{id = 2, name = \"banana bin\"}]; a command may name the bin or say 'tag:2'"),
+        "decimate": Field(1.0, number(1.0, 8.0), "quad decimation: detect on an image this many times smaller "
+                          "(faster, shorter range); the corners are refined at full resolution"),
+        "threads": Field(1, integer(1, 16), "threads the tag detector uses"),
+    },
+    "faces": {
+        "dir": Field("/var/lib/fetchd/faces", abs_dir, "face-set directory: one folder per person holding their "
+                     "photos (`fetchctl faces add NAME IMAGE`); encodings are cached beside them"),
+        "tolerance": Field(0.6, number(0.0, 1.0, lo_open=True), "largest face-encoding distance that still "
+                           "counts as a match (lower is stricter; confidence is 1 - distance)"),
+        "rate_hz": Field(10.0, number(0.1, 10.0), "most face-recognition passes per second"),
+        "model": Field("hog", one_of("hog", "cnn"), "face locator: 'hog' (CPU, fast) or 'cnn' (dlib's CNN; slow without a GPU)"),
+        "upsample": Field(1, integer(0, 3), "times the image is upsampled to find faces (1 finds faces "
+                          "down to about 40 px; each step costs about 4x)"),
+        "jitters": Field(1, integer(1, 100), "re-samplings per encoding (more: slightly more accurate, linearly slower)"),
     },
     "sim": {
         "world": Field("home-1", one_of("home-1", "random"), "simulated world: the fixed 'home-1' or one generated from sim.seed"),
@@ -312,6 +371,11 @@ HEADER = """\
 """
 
 
+def _toml_key(k: str) -> str:
+    bare = k and all(c.isascii() and (c.isalnum() or c in "_-") for c in k)
+    return k if bare else _toml_value(str(k))
+
+
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -321,6 +385,8 @@ def _toml_value(v: Any) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(i) for i in v) + "]"
+    if isinstance(v, Mapping):  # an inline table, e.g. a tags.destinations item
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(i)}" for k, i in v.items()) + "}"
     raise TypeError(f"cannot write {type(v).__name__} as TOML")
 
 
