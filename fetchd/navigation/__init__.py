@@ -1,0 +1,25 @@
+"""Navigation: the pure, testable core of mapped and vision-only navigation.
+
+Everything here is free of threads, clocks and drivers: each piece takes its
+inputs (frames with their capture poses, grids, observations, the time ``now``)
+as arguments and returns data or an action. A ``Navigator`` running on its own
+thread (never the control loop's) composes them — integrate frames into the
+:class:`~fetchd.navigation.grid.OccupancyGrid`, pick a frontier, plan with
+:func:`~fetchd.navigation.astar.plan`, follow with
+:class:`~fetchd.navigation.follower.PathFollower` and send its commands through
+``robot.drive(linear, angular, duration, source="nav")``.
+
+Modules, each named for what it holds:
+
+* ``params``      — the ``[navigation]`` config section as defaults and overrides
+* ``lines``       — vectorised Bresenham-equivalent line traversal and line of sight
+* ``raycast``     — depth frame → world-space rays and the rules that classify them
+* ``grid``        — the log-odds occupancy grid with the two-viewpoint certainty rule
+* ``astar``       — 8-connected A* with an expansion cap, and path simplification
+* ``frontiers``   — frontier clusters, their filters, ranking and blacklist
+* ``reactive``    — the forward-corridor depth check
+* ``follower``    — proportional heading control along a waypoint path
+* ``approach``    — the mapped-mode approach rules (standoff, drift re-centring)
+* ``vision``      — the vision-only mode as a state machine
+* ``map_image``   — the grid drawn as a picture
+"""

@@ -1,0 +1,234 @@
+"""The occupancy grid: log-odds per cell, built from depth frames, with a certainty rule.
+
+The grid is ``grid_size`` × ``grid_size`` cells of ``resolution`` metres,
+axis-aligned with the world frame and centred on the start pose, so the robot
+can explore ``grid_size * resolution / 2`` metres in every direction. Row index
+grows with world *y*, column index with world *x*; cell ``(r, c)`` covers
+``[x0 + c·res, x0 + (c+1)·res) × [y0 + r·res, y0 + (r+1)·res)``.
+
+Each frame updates a cell at most once (set semantics): a cell hit by any ray of
+the frame gains ``log_odds_hit``; a cell only passed through gains
+``log_odds_miss``. That makes an update independent of ray order (so the
+vectorised integration and a per-ray reference agree exactly) and stops a
+frame's many near-camera rays from erasing an obstacle in one go. Log-odds are
+clamped to ``±log_odds_limit`` so the map can change its mind when furniture
+moves.
+
+**Two-viewpoint rule.** Clutter, depth noise and misregistration make single
+hits unreliable (the original robot's mapped mode drowned in them). A cell is
+*certain* only once it has been hit from two significantly different
+viewpoints: the first hit stores the camera's position and the bearing from the
+cell to it; a later hit certifies the cell when its bearing differs by at least
+``min_viewpoint_angle_deg`` or its camera stood at least
+``min_viewpoint_baseline`` metres from the first one. Rotating in place gives one
+viewpoint per cell however many frames see it, which is the point.
+
+Thread-safety: :meth:`integrate` and :meth:`snapshot` hold a lock, so the
+navigator thread can integrate while the socket thread draws the map.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from typing import Mapping
+
+import cv2
+import numpy as np
+
+from ..drivers.types import Pose2D, RGBDFrame
+from . import raycast
+from .lines import line_cells
+from .params import section
+
+
+@dataclass(frozen=True)
+class IntegrationStats:
+    """What one frame did to the grid (for logs and benchmarks)."""
+
+    rays: int
+    hits: int
+    cells_hit: int
+    cells_freed: int
+    cells_certified: int
+
+
+@dataclass(frozen=True)
+class GridSnapshot:
+    """A consistent copy of the grid's state, safe to use on another thread."""
+
+    log_odds: np.ndarray
+    certain: np.ndarray
+    origin: Pose2D
+    resolution: float
+    occupied_log_odds: float
+    free_log_odds: float
+
+    @property
+    def size(self) -> int:
+        return self.log_odds.shape[0]
+
+    def occupied(self) -> np.ndarray:
+        return self.log_odds >= self.occupied_log_odds
+
+    def free(self) -> np.ndarray:
+        return self.log_odds <= self.free_log_odds
+
+    def unknown(self) -> np.ndarray:
+        return ~(self.occupied() | self.free())
+
+    def certain_mask(self) -> np.ndarray:
+        return self.certain & self.occupied()
+
+
+class OccupancyGrid:
+    """Log-odds occupancy grid centred on the start pose; see the module docstring."""
+
+    def __init__(self, cfg: Mapping, origin: Pose2D = Pose2D()) -> None:
+        cfg = section(cfg)
+        self.cfg = cfg
+        self.size = int(cfg["grid_size"])
+        self.resolution = float(cfg["resolution"])
+        self.origin = Pose2D(origin.x, origin.y, 0.0)
+        half = self.size * self.resolution / 2.0
+        #: world coordinates of the grid's lower-left corner (cell (0, 0)'s corner)
+        self.x0 = self.origin.x - half
+        self.y0 = self.origin.y - half
+        self._hit = float(cfg["log_odds_hit"])
+        self._miss = float(cfg["log_odds_miss"])
+        self._limit = float(cfg["log_odds_limit"])
+        self._occ = float(cfg["occupied_log_odds"])
+        self._free = float(cfg["free_log_odds"])
+        self._min_angle = math.radians(float(cfg["min_viewpoint_angle_deg"]))
+        self._min_baseline = float(cfg["min_viewpoint_baseline"])
+        n = self.size * self.size
+        self.log_odds = np.zeros((self.size, self.size), dtype=np.float64)
+        self.certain = np.zeros((self.size, self.size), dtype=bool)
+        # first-hit viewpoint per cell (flat): camera x, y and bearing cell -> camera; NaN: never hit
+        self._view_x = np.full(n, np.nan)
+        self._view_y = np.full(n, np.nan)
+        self._view_bearing = np.full(n, np.nan)
+        self._lock = threading.Lock()
+
+    # -- coordinates --------------------------------------------------------------
+    def world_to_cell(self, x, y):
+        """(row, col) of the cell holding world point(s) ``(x, y)``; may lie outside the grid."""
+        col = np.floor((np.asarray(x, dtype=np.float64) - self.x0) / self.resolution).astype(np.int64)
+        row = np.floor((np.asarray(y, dtype=np.float64) - self.y0) / self.resolution).astype(np.int64)
+        if col.ndim == 0:
+            return int(row), int(col)
+        return row, col
+
+    def cell_to_world(self, row, col):
+        """World (x, y) of the centre of cell(s) ``(row, col)``."""
+        x = self.x0 + (np.asarray(col, dtype=np.float64) + 0.5) * self.resolution
+        y = self.y0 + (np.asarray(row, dtype=np.float64) + 0.5) * self.resolution
+        if x.ndim == 0:
+            return float(x), float(y)
+        return x, y
+
+    def in_bounds(self, row, col):
+        row, col = np.asarray(row), np.asarray(col)
+        ok = (row >= 0) & (row < self.size) & (col >= 0) & (col < self.size)
+        return bool(ok) if ok.ndim == 0 else ok
+
+    # -- integration --------------------------------------------------------------
+    def integrate(self, frame: RGBDFrame, pose: Pose2D) -> IntegrationStats:
+        """Add one frame, captured when the robot stood at ``pose`` (look it up at ``frame.stamp``)."""
+        rays = raycast.cast(frame, pose, self.cfg)
+        a_r, a_c = self.world_to_cell(rays.ax, rays.ay)
+        b_r, b_c = self.world_to_cell(rays.bx, rays.by)
+        v = rays.valid
+        rows, cols, _ = line_cells(a_r[v], a_c[v], b_r[v], b_c[v])
+        n = self.size
+        inside = (rows >= 0) & (rows < n) & (cols >= 0) & (cols < n)
+        passed = np.zeros(n * n, dtype=bool)
+        passed[rows[inside] * n + cols[inside]] = True
+
+        hr, hc = b_r[rays.hit], b_c[rays.hit]
+        hin = (hr >= 0) & (hr < n) & (hc >= 0) & (hc < n)
+        hit = np.zeros(n * n, dtype=bool)
+        hit[hr[hin] * n + hc[hin]] = True
+        passed &= ~hit
+        hit_idx = np.flatnonzero(hit)
+        with self._lock:
+            flat = self.log_odds.reshape(-1)
+            flat[passed] += self._miss
+            flat[hit_idx] += self._hit
+            np.clip(flat, -self._limit, self._limit, out=flat)
+            certified = self._apply_viewpoints(hit_idx, rays.cam_x, rays.cam_y)
+        return IntegrationStats(rays=int(rays.valid.size), hits=int(rays.hit.sum()),
+                                cells_hit=int(hit_idx.size), cells_freed=int(passed.sum()),
+                                cells_certified=certified)
+
+    def _apply_viewpoints(self, hit_idx: np.ndarray, cam_x: float, cam_y: float) -> int:
+        """Record first-hit viewpoints; certify cells hit again from a different one."""
+        if hit_idx.size == 0:
+            return 0
+        r, c = np.divmod(hit_idx, self.size)
+        wx, wy = self.cell_to_world(r, c)
+        bearing = np.arctan2(cam_y - wy, cam_x - wx)
+        first = np.isnan(self._view_bearing[hit_idx])
+        fi = hit_idx[first]
+        self._view_x[fi] = cam_x
+        self._view_y[fi] = cam_y
+        self._view_bearing[fi] = bearing[first]
+        again = ~first
+        ai = hit_idx[again]
+        dtheta = np.abs(np.angle(np.exp(1j * (bearing[again] - self._view_bearing[ai]))))
+        baseline = np.hypot(cam_x - self._view_x[ai], cam_y - self._view_y[ai])
+        differs = (dtheta >= self._min_angle) | (baseline >= self._min_baseline)
+        flat = self.certain.reshape(-1)
+        newly = ai[differs & ~flat[ai]]
+        flat[newly] = True
+        return int(newly.size)
+
+    # -- queries --------------------------------------------------------------------
+    def occupied(self) -> np.ndarray:
+        """Cells whose log-odds reach ``occupied_log_odds`` (one hit suffices by default)."""
+        return self.log_odds >= self._occ
+
+    def free(self) -> np.ndarray:
+        """Cells whose log-odds fall to ``free_log_odds`` (seen through at least once by default)."""
+        return self.log_odds <= self._free
+
+    def unknown(self) -> np.ndarray:
+        """Neither occupied nor free: never observed, or observed with conflicting evidence."""
+        return ~(self.occupied() | self.free())
+
+    def certain_mask(self) -> np.ndarray:
+        """Occupied cells certified by the two-viewpoint rule."""
+        return self.certain & self.occupied()
+
+    def inflated(self, radius: float | None = None, certain_only: bool = False) -> np.ndarray:
+        """Obstacles grown by ``radius`` metres (default ``robot_radius``): where the robot's centre may not go.
+
+        ``certain_only`` inflates only certified obstacles, for a planner that
+        trusts the reactive depth check with single-viewpoint clutter.
+        """
+        radius = float(self.cfg["robot_radius"]) if radius is None else float(radius)
+        obstacles = self.certain_mask() if certain_only else self.occupied()
+        return inflate(obstacles, radius / self.resolution)
+
+    def snapshot(self) -> GridSnapshot:
+        """A copy of the state, consistent even while another thread integrates."""
+        with self._lock:
+            return GridSnapshot(self.log_odds.copy(), self.certain.copy(), self.origin,
+                                self.resolution, self._occ, self._free)
+
+
+def disk_kernel(radius_cells: float) -> np.ndarray:
+    """A filled disk of cells whose centres lie within ``radius_cells`` of the centre cell's."""
+    k = int(math.floor(radius_cells))
+    yy, xx = np.mgrid[-k:k + 1, -k:k + 1]
+    return ((xx * xx + yy * yy) <= radius_cells * radius_cells + 1e-9).astype(np.uint8)
+
+
+def inflate(obstacles: np.ndarray, radius_cells: float) -> np.ndarray:
+    """Every cell whose centre lies within ``radius_cells`` of an obstacle cell's centre."""
+    if radius_cells < 1.0:
+        return obstacles.copy()
+    grown = cv2.dilate(obstacles.astype(np.uint8), disk_kernel(radius_cells),
+                       borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return grown.astype(bool)
