@@ -36,7 +36,7 @@ from .pose_buffer import PoseBuffer, PoseLookupError
 from .results import Detection
 
 __all__ = ["Localisation", "LocalisationError", "localise_box", "localise_detection",
-           "register_frame", "TrackedTarget", "TargetTracker"]
+           "register_frame", "lookup_pose", "PoseSource", "TrackedTarget", "TargetTracker"]
 
 #: where the base pose comes from: a buffer (looked up at the frame's stamp), a fixed
 #: pose (tests, a robot known to stand still) or any callable ``stamp → Pose2D``
@@ -71,7 +71,8 @@ class Localisation:
                 "n_valid": self.n_valid, "confidence": round(self.confidence, 4)}
 
 
-def _pose_at(poses: PoseSource, stamp: float) -> Pose2D:
+def lookup_pose(poses: PoseSource, stamp: float) -> Pose2D:
+    """The base pose at ``stamp`` from any :data:`PoseSource` (lookup errors propagate)."""
     if isinstance(poses, Pose2D):
         return poses
     if isinstance(poses, PoseBuffer):
@@ -103,7 +104,7 @@ def localise_box(frame: RGBDFrame, box, poses: PoseSource, *, detection_confiden
             f"(fewer than {min_valid} valid pixels) in frame {frame.seq} at t={frame.stamp:.3f}")
     p_cam, est = found
     try:
-        pose = _pose_at(poses, frame.stamp)
+        pose = lookup_pose(poses, frame.stamp)
     except PoseLookupError as exc:
         raise LocalisationError(f"cannot place a detection from frame {frame.seq}: {exc}") from exc
     p_base = transform_points(frame.camera_pose, p_cam)

@@ -1,0 +1,257 @@
+"""AprilTag bin markers: detection with pose, and tag ids as named destinations.
+
+Bins carry tag36h11 markers so that "put it in the banana bin" needs no map of
+the bins: the robot looks for the tag whose id the config names "banana bin".
+:class:`TagDetector` wraps pupil-apriltags (an optional extra, imported when a
+detector is built, so that the daemon starts without it when tags are not
+used) and gives each tag its pose in the camera frame from the configured tag
+size, and in the world frame through the frame's camera pose and the base's
+pose at the frame's capture stamp — the same chain as object localisation
+(:mod:`.localise`).
+
+Pose conventions (pupil-apriltags'): the tag frame has its origin at the
+tag's centre, x to the right and y down as the tag is read, z into the tag,
+so the tag's outward normal — the side the robot should approach from — is
+−z. ``tags.size_m`` is the side of the black square (the outer edge of the
+black border), not of the white quiet zone.
+
+A detector is not thread-safe (the C detector keeps scratch state): one
+perception worker owns each instance.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from ..drivers.types import Intrinsics, Pose2D, RGBDFrame
+from ..errors import FetchdError
+from .geometry import camera_to_world
+from .localise import LocalisationError, PoseSource, lookup_pose
+from .pose_buffer import PoseLookupError
+from .targets import normalise_name
+
+__all__ = ["TagDetection", "TagDetector", "Destinations", "resolve_destination",
+           "UnknownDestinationError", "TagDetectorUnavailable", "FAMILY_SIZES"]
+
+#: number of distinct ids per family, for checking "tag:N" against what can exist
+FAMILY_SIZES = {"tag36h11": 587, "tag25h9": 35, "tag16h5": 30, "tagCircle21h7": 38,
+                "tagCircle49h12": 65535, "tagStandard41h12": 2115, "tagStandard52h13": 48714,
+                "tagCustom48h12": 42211}
+
+_TAG_REF = re.compile(r"tag\s*[:#]?\s*(\d+)", re.I)
+
+
+class TagDetectorUnavailable(FetchdError):
+    """pupil-apriltags is not installed (the message says how to install it)."""
+
+
+class UnknownDestinationError(FetchdError):
+    """A destination name no tag stands for; the message lists those that do."""
+
+
+# ---------------------------------------------------------------- destinations
+
+class Destinations:
+    """Tag id ↔ destination name, from ``tags.destinations`` (validated by the config schema)."""
+
+    def __init__(self, items: Iterable[Mapping[str, Any]] | Mapping[int, str] = (),
+                 family: str = "tag36h11") -> None:
+        pairs = items.items() if isinstance(items, Mapping) else ((i["id"], i["name"]) for i in items)
+        self.family = family
+        self._names: dict[int, str] = {}
+        self._ids: dict[str, int] = {}
+        for tag_id, name in pairs:
+            key = normalise_name(name)
+            if int(tag_id) in self._names or key in self._ids:
+                raise ValueError(f"destination {name!r} / tag {tag_id} is listed twice")
+            self._names[int(tag_id)] = str(name)
+            self._ids[key] = int(tag_id)
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any]) -> "Destinations":
+        sec = cfg.get("tags", cfg)
+        return cls(sec.get("destinations", []), sec.get("family", "tag36h11"))
+
+    def name_of(self, tag_id: int) -> str | None:
+        return self._names.get(int(tag_id))
+
+    def known(self) -> list[tuple[int, str]]:
+        return sorted(self._names.items())
+
+    def resolve(self, text: str) -> int:
+        """The tag id that ``text`` names: a configured destination name (case, separators and
+        a leading "the" ignored) or a tag written as ``tag:N``, ``tag N`` or ``tag#N``."""
+        raw = str(text).strip()
+        m = _TAG_REF.fullmatch(raw)
+        if m:
+            tag_id = int(m.group(1))
+            limit = FAMILY_SIZES.get(self.family)
+            if limit is not None and tag_id >= limit:
+                raise UnknownDestinationError(
+                    f"there is no tag {tag_id} in family {self.family} (ids 0–{limit - 1})")
+            return tag_id
+        key = normalise_name(raw)
+        if key.startswith("the "):
+            key = key[4:]
+        if key in self._ids:
+            return self._ids[key]
+        known = ", ".join(f"{n!r} (tag {i})" for i, n in self.known()) or "none configured"
+        raise UnknownDestinationError(
+            f"unknown destination {text!r}; known destinations: {known} "
+            "(set tags.destinations in the config), or name a tag as 'tag:N'")
+
+
+def resolve_destination(text: str, destinations: Destinations | Mapping[str, Any]) -> int:
+    """``resolve_destination("banana bin", cfg)`` → 2; accepts a :class:`Destinations` or a config."""
+    if not isinstance(destinations, Destinations):
+        destinations = Destinations.from_config(destinations)
+    return destinations.resolve(text)
+
+
+# ---------------------------------------------------------------- detection
+
+@dataclass(frozen=True)
+class TagDetection:
+    """One decoded tag.
+
+    ``corners`` are the four image corners (4×2 pixels, in pupil-apriltags'
+    order, wrapping counter-clockwise); ``camera_from_tag`` the tag's 4×4 pose
+    in the camera optical frame; ``world_from_tag`` its pose in the world
+    (None unless a base pose was given); ``destination`` the configured name
+    of this id, if any. ``decision_margin`` and ``hamming`` (bits corrected)
+    say how clean the decode was; ``pose_error`` is the detector's
+    reprojection residual of the pose fit.
+    """
+
+    tag_id: int
+    family: str
+    corners: np.ndarray
+    center: tuple[float, float]
+    hamming: int
+    decision_margin: float
+    camera_from_tag: np.ndarray
+    pose_error: float
+    world_from_tag: np.ndarray | None = None
+    destination: str | None = None
+    stamp: float | None = None
+
+    @property
+    def distance(self) -> float:
+        """Metres from the camera's optical centre to the tag's centre."""
+        return float(np.linalg.norm(self.camera_from_tag[:3, 3]))
+
+    @property
+    def world_position(self) -> tuple[float, float, float] | None:
+        if self.world_from_tag is None:
+            return None
+        return tuple(float(v) for v in self.world_from_tag[:3, 3])
+
+    @property
+    def world_normal(self) -> tuple[float, float, float] | None:
+        """Unit vector out of the tag's face (the side it is read from), in the world."""
+        if self.world_from_tag is None:
+            return None
+        return tuple(float(v) for v in -self.world_from_tag[:3, 2])
+
+    def to_dict(self) -> dict:
+        out = {"tag": self.tag_id, "family": self.family, "destination": self.destination,
+               "confidence": round(min(1.0, self.decision_margin / 100.0), 4),
+               "distance": round(self.distance, 4), "stamp": self.stamp,
+               "corners": [[round(float(x), 2), round(float(y), 2)] for x, y in self.corners]}
+        if self.world_from_tag is not None:
+            out["world"] = [round(v, 4) for v in self.world_position]
+        return out
+
+
+class TagDetector:
+    """pupil-apriltags with fetchd's config, pose and destinations (see the module docstring)."""
+
+    def __init__(self, family: str = "tag36h11", size_m: float = 0.173, *,
+                 destinations: Destinations | None = None, threads: int = 1,
+                 decimate: float = 1.0, min_margin: float = 20.0) -> None:
+        if family not in FAMILY_SIZES:
+            raise ValueError(f"unknown tag family {family!r}; known: {', '.join(FAMILY_SIZES)}")
+        if not size_m > 0:
+            raise ValueError(f"tag size must be positive metres, got {size_m!r}")
+        try:
+            import pupil_apriltags
+        except ImportError as exc:
+            raise TagDetectorUnavailable(
+                "AprilTag detection needs pupil-apriltags: pip install 'fetchd[tags]' "
+                f"(or pip install pupil-apriltags): {exc}") from exc
+        self.family = family
+        self.size_m = float(size_m)
+        self.destinations = destinations or Destinations(family=family)
+        # a low decision margin is how tag-like clutter (a chequered shirt) decodes; drop it
+        self.min_margin = float(min_margin)
+        self._det = pupil_apriltags.Detector(families=family, nthreads=int(threads),
+                                             quad_decimate=float(decimate), refine_edges=1)
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any]) -> "TagDetector":
+        sec = cfg.get("tags", cfg)
+        return cls(sec.get("family", "tag36h11"), float(sec.get("size_m", 0.173)),
+                   destinations=Destinations.from_config(sec), threads=int(sec.get("threads", 1)),
+                   decimate=float(sec.get("decimate", 1.0)))
+
+    def detect(self, image: np.ndarray, intrinsics: Intrinsics, *,
+               camera_pose: np.ndarray | None = None, base_pose: Pose2D | None = None,
+               stamp: float | None = None) -> list[TagDetection]:
+        """Tags in an RGB (H×W×3) or grey (H×W) uint8 image, sorted by id.
+
+        With ``camera_pose`` (optical → base) and ``base_pose`` (the base in the
+        world at capture) each detection also carries its world pose.
+        """
+        gray = _to_gray(image)
+        params = (intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy)
+        raw = self._det.detect(gray, estimate_tag_pose=True, camera_params=params,
+                               tag_size=self.size_m)
+        world_from_cam = None
+        if camera_pose is not None and base_pose is not None:
+            world_from_cam = camera_to_world(camera_pose, base_pose)
+        out = []
+        for d in raw:
+            if d.decision_margin < self.min_margin:
+                continue
+            cam_from_tag = np.eye(4)
+            cam_from_tag[:3, :3] = d.pose_R
+            cam_from_tag[:3, 3] = np.asarray(d.pose_t, dtype=np.float64).reshape(3)
+            out.append(TagDetection(
+                tag_id=int(d.tag_id), family=self.family,
+                corners=np.asarray(d.corners, dtype=np.float64).copy(),
+                center=(float(d.center[0]), float(d.center[1])), hamming=int(d.hamming),
+                decision_margin=float(d.decision_margin), camera_from_tag=cam_from_tag,
+                pose_error=float(d.pose_err),
+                world_from_tag=None if world_from_cam is None else world_from_cam @ cam_from_tag,
+                destination=self.destinations.name_of(int(d.tag_id)), stamp=stamp))
+        return sorted(out, key=lambda t: t.tag_id)
+
+    def detect_frame(self, frame: RGBDFrame, poses: PoseSource) -> list[TagDetection]:
+        """Tags in a frame, placed in the world with the base's pose at the frame's stamp.
+
+        Raises :class:`~.localise.LocalisationError` when the pose source has no
+        pose at the stamp (a tag put in the wrong place is worse than none);
+        call :meth:`detect` without a base pose for camera-frame poses only.
+        """
+        try:
+            pose = lookup_pose(poses, frame.stamp)
+        except PoseLookupError as exc:
+            raise LocalisationError(f"cannot place tags from frame {frame.seq}: {exc}") from exc
+        return self.detect(frame.color, frame.intrinsics, camera_pose=frame.camera_pose,
+                           base_pose=pose, stamp=frame.stamp)
+
+
+def _to_gray(image: np.ndarray) -> np.ndarray:
+    img = np.asarray(image)
+    if img.dtype != np.uint8:
+        raise ValueError(f"tag detection needs a uint8 image, got {img.dtype}")
+    if img.ndim == 3 and img.shape[2] == 3:
+        import cv2
+        return cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+    if img.ndim == 2:
+        return np.ascontiguousarray(img)
+    raise ValueError(f"tag detection needs an H×W or H×W×3 image, got shape {img.shape}")
