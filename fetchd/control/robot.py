@@ -58,6 +58,8 @@ class Robot:
         self._state_lock = threading.Lock()
         #: callables run at the end of every tick with ``now`` (e.g. the systemd watchdog ping)
         self.tick_hooks: list[Callable[[float], None]] = []
+        #: extra blocks for ``status`` (name -> callable returning a dict), e.g. perception
+        self.status_extras: dict[str, Callable[[], dict]] = {}
 
     # -- lifecycle ----------------------------------------------------------------
     def start(self) -> None:
@@ -165,6 +167,7 @@ class Robot:
                       "reason": self.safety.estop_reason},
             "fault": self.safety.fault_reason,
             "clock": {"time": self.clock.now(), "lockstep": not self.clock.realtime},
+            **{name: fn() for name, fn in list(self.status_extras.items())},
         }
 
     # -- the loop (loop thread only) --------------------------------------------

@@ -20,7 +20,10 @@ from ..drivers.registry import DriverSet
 from ..errors import FetchdError
 from ..events import EventBus
 from ..control.robot import Robot
+from ..perception.pose_buffer import PoseBuffer
+from ..perception.worker import PerceptionWorker
 from .methods import MethodTable, robot_methods
+from .perception_setup import start_perception
 from .server import RpcServer
 from .systemd import Notifier, watchdog_interval
 
@@ -42,6 +45,8 @@ class Daemon:
         self._wall = wall_clock or MonotonicClock()
         self._listen_socket = listen_socket
         self.drivers: DriverSet | None = None
+        self.perception: PerceptionWorker | None = None
+        self.poses: PoseBuffer | None = None
         self.robot: Robot | None = None
         self.server: RpcServer | None = None
         self.methods = MethodTable()
@@ -68,11 +73,17 @@ class Daemon:
         if interval:
             self.robot.tick_hooks.append(self._make_watchdog_pinger(interval / 2.0))
         self._unsubscribe = self.events.subscribe(self._on_event)
+        self.poses = PoseBuffer()
+        self.robot.tick_hooks.append(lambda now: self.poses.add(self.robot.odometry))
         self.robot.start()
         if not self.robot.wait_running(START_TIMEOUT):
             raise FetchdError(f"the control loop did not tick within {START_TIMEOUT} s of start-up"
                               + (f": {self.robot.loop.error}" if self.robot.loop.error else ""))
+        self.perception = start_perception(self.config, self.drivers, self.poses, self.events)
         robot_methods(self.robot, self.methods)
+        self.robot.status_extras["perception"] = (
+            self.perception.status if self.perception is not None else
+            (lambda: {"detector": None, "note": "object detection is off: no perception.model"}))
         for name, func in self.drivers.rpc_methods().items():
             self.methods.register(name, func)
         self.server = RpcServer(self.config, self.methods, self.events,
@@ -118,6 +129,8 @@ class Daemon:
         self._closed = True
         self.notifier.stopping()
         self._stats_stop.set()
+        if self.perception is not None:
+            self.perception.stop()
         if self.robot is not None:
             self.robot.shutdown()
         if self.server is not None:

@@ -17,6 +17,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Callable, Sequence
@@ -51,6 +52,26 @@ class DaemonProcess:
         self._notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self._notify.bind(self.notify_path)
         self.proc: subprocess.Popen | None = None
+        # a reader thread empties the datagram queue at once (its kernel limit is ~10
+        # messages), as systemd does, so a chatty daemon never sees "queue full"
+        self._cond = threading.Condition()
+        self._closing = False
+        self._reader = threading.Thread(target=self._read_notifications, daemon=True,
+                                        name="fetchd-launcher-notify")
+        self._reader.start()
+
+    def _read_notifications(self) -> None:
+        while not self._closing:
+            try:
+                ready, _, _ = select.select([self._notify], [], [], 0.2)
+                if not ready:
+                    continue
+                msg = self._notify.recv(4096).decode(errors="replace")
+            except (OSError, ValueError):
+                return
+            with self._cond:
+                self.messages.append(msg)
+                self._cond.notify_all()
 
     def start(self, ready_timeout: float = 60.0) -> "DaemonProcess":
         cmd = [sys.executable, "-m", "fetchd", "run", "--socket", self.socket_path, *self._args]
@@ -74,33 +95,30 @@ class DaemonProcess:
         return self
 
     def wait_for(self, predicate: Callable[[str], bool], timeout: float) -> str:
-        """Block until a notification satisfying ``predicate`` arrives; returns it."""
-        for msg in self.messages:
-            if predicate(msg):
-                return msg
+        """Block until a notification satisfying ``predicate`` has arrived; returns it."""
         deadline = time.monotonic() + timeout
-        while True:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                raise LaunchError(f"timed out after {timeout} s waiting for a notification; "
-                                  f"got {self.messages[-5:]}; stderr: {self.stderr_tail()}")
-            if self.proc is not None and self.proc.poll() is not None:
-                self._drain()
-                for msg in self.messages:
+        seen = 0
+        with self._cond:
+            while True:
+                for msg in self.messages[seen:]:
                     if predicate(msg):
                         return msg
-                raise LaunchError(f"fetchd exited with {self.proc.returncode} before the expected "
-                                  f"notification; stderr: {self.stderr_tail()}")
-            ready, _, _ = select.select([self._notify], [], [], min(remaining, 0.5))
-            if ready:
-                msg = self._notify.recv(4096).decode(errors="replace")
-                self.messages.append(msg)
-                if predicate(msg):
-                    return msg
+                seen = len(self.messages)
+                if self.proc is not None and self.proc.poll() is not None:
+                    raise LaunchError(f"fetchd exited with {self.proc.returncode} before the "
+                                      f"expected notification; stderr: {self.stderr_tail()}")
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise LaunchError(f"timed out after {timeout} s waiting for a notification; "
+                                      f"got {self.messages[-5:]}; stderr: {self.stderr_tail()}")
+                # wake at least every 0.5 s to notice a child that exited without a word
+                self._cond.wait(min(remaining, 0.5))
 
     def _drain(self) -> None:
+        """After the child exited: wait until its last datagrams have been read."""
         while select.select([self._notify], [], [], 0)[0]:
-            self.messages.append(self._notify.recv(4096).decode(errors="replace"))
+            with self._cond:
+                self._cond.wait(0.05)
 
     def stderr_tail(self, n: int = 2000) -> str:
         try:
@@ -127,6 +145,8 @@ class DaemonProcess:
 
     def close(self) -> None:
         self.kill()
+        self._closing = True
+        self._reader.join(1.0)
         self._notify.close()
         if getattr(self, "_stderr", None):
             self._stderr.close()

@@ -1,0 +1,139 @@
+"""The perception worker: camera frames in, stamped detections and world targets out.
+
+It runs on its own thread, never the control loop's: ``camera.read`` blocks
+until the next frame, the detector runs at ``perception.rate_hz`` at most, and
+each detection is placed in the world with the robot pose *at the frame's
+capture stamp* from the pose buffer that the control loop fills every tick.
+Other consumers (the navigator's occupancy grid) register frame listeners,
+which must be quick (they hand the frame to their own thread).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from typing import Any, Callable, Mapping
+
+from ..clock import Clock
+from ..drivers.interfaces import Camera
+from ..drivers.types import RGBDFrame
+from ..errors import DriverError, DriverTimeout
+from ..events import EventBus
+from .backends import GroundTruthDetector
+from .localise import TargetTracker
+from .pose_buffer import PoseBuffer
+
+log = logging.getLogger(__name__)
+
+FRAME_TIMEOUT = 2.0  # seconds of daemon clock to wait for a frame before counting a miss
+
+
+class PerceptionWorker:
+    """Camera → detector → tracker, on one thread, with events and a status block."""
+
+    def __init__(self, config: Mapping[str, Any], camera: Camera, detector: Any, poses: PoseBuffer,
+                 events: EventBus, clock: Clock) -> None:
+        sec = config["perception"]
+        self.camera = camera
+        self.detector = detector
+        self.poses = poses
+        self.events = events
+        self.clock = clock
+        self.tracker = TargetTracker.from_config(sec)
+        self._period = 1.0 / float(sec["rate_hz"])
+        self._next_detect = -float("inf")
+        self._listeners: list[Callable[[RGBDFrame], None]] = []
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self.latest: RGBDFrame | None = None
+        self.latest_detections: tuple = ()
+        self.frames = 0
+        self.detections_run = 0
+        self.misses = 0
+        self.last_error: str | None = None
+        self._detect_stamps: deque[float] = deque(maxlen=20)
+        self._timings: deque[float] = deque(maxlen=50)
+
+    def add_listener(self, fn: Callable[[RGBDFrame], None]) -> None:
+        self._listeners.append(fn)
+
+    # -- thread -------------------------------------------------------------------------
+    def start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="fetchd-perception", daemon=True)
+            self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.step()
+            except Exception as exc:  # keep perceiving; say what went wrong
+                self.last_error = f"{type(exc).__name__}: {exc}"
+                log.exception("perception step failed")
+
+    def step(self) -> RGBDFrame | None:
+        """Read one frame and process it (the thread's body; tests call it directly)."""
+        try:
+            frame = self.camera.read(FRAME_TIMEOUT)
+        except DriverTimeout as exc:
+            self.misses += 1
+            self.last_error = str(exc)
+            return None
+        except DriverError as exc:
+            self.misses += 1
+            self.last_error = str(exc)
+            # a broken camera must not spin this thread; wait a frame time on the daemon clock
+            self.clock.sleep_until(self.clock.now() + self._period)
+            return None
+        with self._lock:
+            self.latest = frame
+            self.frames += 1
+        for fn in self._listeners:
+            try:
+                fn(frame)
+            except Exception:
+                log.exception("frame listener failed")
+        if frame.stamp >= self._next_detect:
+            self._next_detect = frame.stamp + self._period
+            self._detect(frame)
+        return frame
+
+    def _detect(self, frame: RGBDFrame) -> None:
+        t0 = time.perf_counter()
+        source = frame if isinstance(self.detector, GroundTruthDetector) else frame.color
+        result = self.detector.detect(source)
+        with self._lock:  # status() reads the tracker and the statistics from other threads
+            targets = self.tracker.observe(frame, result.detections, self.poses)
+            self._timings.append((time.perf_counter() - t0) * 1000.0)
+            self._detect_stamps.append(frame.stamp)
+            self.detections_run += 1
+            self.latest_detections = tuple(result.detections)
+        placed = {t.class_name: t for t in targets}
+        for det in result.detections:
+            t = placed.get(det.class_name)
+            self.events.publish("detection", **{"class": det.class_name}, confidence=det.confidence,
+                                box=list(det.box), stamp=frame.stamp,
+                                world=None if t is None else list(t.position),
+                                confirmed=bool(t and t.confirmed))
+
+    # -- queries ------------------------------------------------------------------------
+    def status(self) -> dict:
+        with self._lock:
+            stamps = list(self._detect_stamps)
+            timings = sorted(self._timings)
+            targets = [t.to_dict() for t in self.tracker.targets(confirmed_only=True)]
+        span = stamps[-1] - stamps[0] if len(stamps) > 1 else 0.0
+        rate = (len(stamps) - 1) / span if span > 0 else 0.0
+        return {"detector": self.detector.describe(), "rate_hz": rate, "frames": self.frames,
+                "detections_run": self.detections_run, "misses": self.misses,
+                "detect_ms_p50": timings[len(timings) // 2] if timings else 0.0,
+                "last_error": self.last_error,
+                "targets": targets}

@@ -1,0 +1,49 @@
+"""The perception worker on the fake camera: events carry world positions, confirmation after 2 frames."""
+
+import pytest
+
+from fetchd import config as config_mod
+from fetchd.clock import ManualClock
+from fetchd.drivers.registry import DriverSet
+from fetchd.drivers.types import Odometry, Pose2D
+from fetchd.events import EventBus
+from fetchd.perception.backends import GroundTruthDetector
+from fetchd.perception.pose_buffer import PoseBuffer
+from fetchd.perception.results import Detection
+from fetchd.perception.worker import PerceptionWorker
+
+
+def test_worker_places_detections_in_the_world_and_confirms():
+    cfg = config_mod.load(overrides={"fake": {"camera_width": 160, "camera_height": 120,
+                                              "camera_rate_hz": 10.0}})
+    clock = ManualClock()
+    drivers = DriverSet(cfg, clock)
+    drivers.open()
+    poses = PoseBuffer()
+    # the robot stands at (1, 2) facing +y; the camera looks 30 degrees down at the floor
+    pose = Pose2D(1.0, 2.0, 1.5707963)
+    for k in range(60):
+        poses.add(Odometry(pose, 0.0, 0.0, k * 0.05))
+    cam = drivers["camera"]
+    w, h = cam.intrinsics.width, cam.intrinsics.height
+    box = Detection("sports ball", 32, 0.9, w / 2 - 5, h / 2 - 5, w / 2 + 5, h / 2 + 5)
+    detector = GroundTruthDetector(lambda frame: [box])
+    events = EventBus()
+    got = []
+    events.subscribe(got.append)
+    worker = PerceptionWorker(cfg, cam, detector, poses, events, clock)
+    frames = [worker.step() for _ in range(6)]
+    assert all(f is not None for f in frames)
+    dets = [e for e in got if e["kind"] == "detection"]
+    assert len(dets) >= 2
+    assert dets[0]["confirmed"] is False and dets[-1]["confirmed"] is True
+    x, y, z = dets[-1]["world"]
+    # the image centre ray of a camera 0.55 m up, pitched 30 degrees down, meets the floor
+    # 0.55 / tan(30 deg) = 0.95 m ahead (+y here); small offsets come from the camera mount
+    assert x == pytest.approx(1.0, abs=0.05)
+    assert y - 2.0 == pytest.approx(0.95, abs=0.1)
+    assert z == pytest.approx(0.0, abs=0.03)
+    status = worker.status()
+    assert status["detector"]["backend"] == "sim_groundtruth"
+    assert status["targets"] and status["targets"][0]["class"] == "sports ball"
+    drivers.close()
