@@ -1,8 +1,9 @@
 """Generated meshes for the graspable objects and textured plates, written as OBJ.
 
 pybullet_data ships only a mug among COCO-like household objects, so the others
-are generated: a white lathed ``bowl``, a green lathed ``bottle`` and a yellow
-curved tapered tube for ``banana``. Shape, proportion and colour are what make
+are generated: a white lathed ``bowl``, a green lathed ``bottle`` (textured with
+a label and cap) and a yellow curved tapered tube for ``banana`` (textured with
+ridges, a greenish stalk and brown tips). Shape, proportion and colour are what make
 YOLO name them in the tiny renderer's flat shading, so the profiles are real
 objects' proportions scaled to fit a 30–74 mm parallel gripper (the bottle's
 body, the banana's girth, the bowl's rim).
@@ -21,70 +22,93 @@ import numpy as np
 
 SEGMENTS = 24
 
-BOWL_PROFILE = [(0.0, 0.0), (0.030, 0.0), (0.045, 0.010), (0.057, 0.028), (0.062, 0.050),
-                (0.057, 0.050), (0.052, 0.031), (0.041, 0.016), (0.025, 0.009), (0.0, 0.008)]
+BOWL_PROFILE = [(0.0, 0.0), (0.034, 0.0), (0.036, 0.006), (0.052, 0.016), (0.068, 0.036),
+                (0.078, 0.062), (0.080, 0.066), (0.074, 0.066), (0.066, 0.040), (0.050, 0.022),
+                (0.030, 0.012), (0.0, 0.011)]
 BOTTLE_PROFILE = [(0.0, 0.0), (0.029, 0.0), (0.030, 0.004), (0.030, 0.130), (0.027, 0.148),
                   (0.015, 0.172), (0.012, 0.182), (0.012, 0.200), (0.0135, 0.201), (0.0135, 0.214),
                   (0.0, 0.214)]
 
 
-def lathe(profile: list[tuple[float, float]], segments: int = SEGMENTS) -> tuple[np.ndarray, np.ndarray]:
-    """Revolve an (r, z) profile about z; faces wind outward when the solid is on the profile's left."""
-    rings = []
+def lathe(profile: list[tuple[float, float]], segments: int = SEGMENTS
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Revolve an (r, z) profile about z; returns vertices, faces and UVs.
+
+    Faces wind outward when the solid is on the profile's left. The seam is
+    duplicated so the texture wraps once: u runs around (0 → 1), v up the
+    height (0 at the bottom, 1 at the top).
+    """
+    zs = np.array([z for _, z in profile])
+    height = max(float(zs.max() - zs.min()), 1e-9)
+    a = np.linspace(0.0, 2 * math.pi, segments + 1)
+    cols = segments + 1
+    verts, uvs = [], []
     for r, z in profile:
-        a = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
-        rings.append(np.stack([r * np.cos(a), r * np.sin(a), np.full(segments, z)], axis=1))
-    verts = np.concatenate(rings)
+        verts.append(np.stack([r * np.cos(a), r * np.sin(a), np.full(cols, z)], axis=1))
+        uvs.append(np.stack([a / (2 * math.pi), np.full(cols, (z - zs.min()) / height)], axis=1))
     faces = []
     for i in range(len(profile) - 1):
         for j in range(segments):
-            a, b = i * segments + j, i * segments + (j + 1) % segments
-            c, d = a + segments, b + segments
-            faces.append((a, b, c))
-            faces.append((c, b, d))
-    return verts, np.array(faces, dtype=np.int64)
+            p0, p1 = i * cols + j, i * cols + j + 1
+            q0, q1 = p0 + cols, p1 + cols
+            faces.append((p0, p1, q0))
+            faces.append((q0, p1, q1))
+    return np.concatenate(verts), np.array(faces, dtype=np.int64), np.concatenate(uvs)
 
 
-def banana(length: float = 0.20, girth: float = 0.036, bend_deg: float = 95.0,
-           rings: int = 28, segments: int = 16) -> tuple[np.ndarray, np.ndarray]:
-    """A curved tapered tube lying on its side, curving in the floor plane.
+def banana(length: float = 0.20, girth: float = 0.038, bend_deg: float = 95.0,
+           rings: int = 28, segments: int = 15) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A curved tapered tube lying on its back, both ends curving up; with UVs.
 
-    The centre line is an arc of ``bend_deg`` whose length is ``length``; the
-    radius follows ``sin(pi s)**0.6`` so the ends taper to stalk and tip.
+    The centre line is an arc of ``bend_deg`` whose length is ``length``, in
+    the x–z plane with its lowest point in the middle; the radius follows
+    ``sin(pi s)**0.6`` so the ends taper to stalk and tip, and a slightly
+    pentagonal cross-section gives the ridges a banana has. u runs along the
+    length (0 at the stalk), v around the tube.
+
+    Lying on its back rather than its side is what YOLO recognises from a
+    camera 0.55 m up (measured: 0.6–0.7 at 1 m over most headings, against
+    ~0 for most headings on its side), because the low camera then sees the
+    crescent's profile instead of its foreshortened plan.
     """
     span = math.radians(bend_deg)
     radius = length / span
     s = np.linspace(0.0, 1.0, rings)
     ang = (s - 0.5) * span
-    centre = np.stack([radius * np.sin(ang), radius * (1 - np.cos(ang)), np.zeros_like(s)], axis=1)
-    tangent = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(s)], axis=1)
-    normal = np.stack([-np.sin(ang), np.cos(ang), np.zeros_like(s)], axis=1)
+    centre = np.stack([radius * np.sin(ang), np.zeros_like(s), radius * (1 - np.cos(ang))], axis=1)
+    tangent = np.stack([np.cos(ang), np.zeros_like(s), np.sin(ang)], axis=1)
+    normal = np.stack([-np.sin(ang), np.zeros_like(s), np.cos(ang)], axis=1)
     r = np.maximum(girth / 2 * np.sin(np.pi * s) ** 0.6, 0.003)
-    a = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
-    up = np.array([0.0, 0.0, 1.0])
-    verts = []
+    a = np.linspace(0.0, 2 * math.pi, segments + 1)
+    ridge = 1.0 + 0.06 * np.cos(5 * a)
+    up = np.array([0.0, 1.0, 0.0])      # the cross-section's second axis (the arc's binormal)
+    cols = segments + 1
+    verts, uvs = [], []
     for k in range(rings):
-        ring = centre[k] + r[k] * (np.cos(a)[:, None] * normal[k] + np.sin(a)[:, None] * up)
-        verts.append(ring)
+        rr = r[k] * ridge
+        verts.append(centre[k] + rr[:, None] * (np.cos(a)[:, None] * normal[k] + np.sin(a)[:, None] * up))
+        uvs.append(np.stack([np.full(cols, s[k]), a / (2 * math.pi)], axis=1))
     verts = np.concatenate(verts)
+    uvs = np.concatenate(uvs)
     caps = np.stack([centre[0] - tangent[0] * 0.002, centre[-1] + tangent[-1] * 0.002])
     start_cap, end_cap = len(verts), len(verts) + 1
     verts = np.concatenate([verts, caps])
+    uvs = np.concatenate([uvs, [[0.0, 0.5], [1.0, 0.5]]])
     faces = []
     for k in range(rings - 1):
         for j in range(segments):
-            p, q = k * segments + j, k * segments + (j + 1) % segments
-            faces.append((p, p + segments, q))
-            faces.append((q, p + segments, q + segments))
+            p0, p1 = k * cols + j, k * cols + j + 1
+            faces.append((p0, p0 + cols, p1))
+            faces.append((p1, p0 + cols, p1 + cols))
+    last = (rings - 1) * cols
     for j in range(segments):
-        faces.append((start_cap, j, (j + 1) % segments))
-        last = (rings - 1) * segments
-        faces.append((end_cap, last + (j + 1) % segments, last + j))
+        faces.append((start_cap, j, j + 1))
+        faces.append((end_cap, last + j + 1, last + j))
     faces = np.array(faces, dtype=np.int64)
     faces = _orient_outward(verts, faces, centre, r)
     verts[:, 2] -= verts[:, 2].min()
     verts[:, :2] -= (verts[:, :2].max(0) + verts[:, :2].min(0)) / 2
-    return verts, faces
+    return verts, faces, uvs
 
 
 def _orient_outward(verts, faces, centre, r) -> np.ndarray:
@@ -133,11 +157,28 @@ def plate(width: float, height: float) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return verts, faces, uvs
 
 
+def flat_bottomed(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A collision mesh whose convex hull is ``verts``' hull plus its footprint on z = 0.
+
+    A banana on its back would roll onto its side on its own round hull; real
+    ones rest on a flattened belly. The projected copies are tied in with
+    degenerate faces so every loader keeps them in the hull.
+    """
+    floor = verts.copy()
+    floor[:, 2] = 0.0
+    n = len(verts)
+    ties = np.array([(i, n + i, n + i) for i in range(n)], dtype=np.int64)
+    return np.concatenate([verts, floor]), np.concatenate([faces, ties])
+
+
 def write_object_meshes(out: Path) -> dict[str, Path]:
-    """Write the generated object meshes into ``out``; returns class name → OBJ path."""
+    """Write the generated meshes into ``out``: class → OBJ path, and ``<class>_collision`` where
+    the collision shape differs from the visual one."""
     out.mkdir(parents=True, exist_ok=True)
+    bv, bf, buv = banana()
     return {
         "bowl": write_obj(out / "bowl.obj", *lathe(BOWL_PROFILE)),
         "bottle": write_obj(out / "bottle.obj", *lathe(BOTTLE_PROFILE)),
-        "banana": write_obj(out / "banana.obj", *banana()),
+        "banana": write_obj(out / "banana.obj", bv, bf, buv),
+        "banana_collision": write_obj(out / "banana_collision.obj", *flat_bottomed(bv, bf)),
     }

@@ -103,3 +103,41 @@ def write_png(path: Path, rgb: np.ndarray) -> Path:
     if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
         raise OSError(f"could not write texture {path}")
     return path
+
+
+def banana_texture(width: int = 256, height: int = 64) -> np.ndarray:
+    """Banana skin: ripe yellow, greenish at the stalk, brown-black tips, darker ridge lines.
+
+    u (columns) runs along the banana from the stalk, v (rows) around it; the
+    five ridge lines match the mesh's pentagonal cross-section.
+    """
+    u = np.linspace(0.0, 1.0, width)[None, :]
+    v = np.linspace(0.0, 1.0, height)[:, None]
+    yellow = np.array([240, 205, 45], float)
+    green = np.array([170, 175, 50], float)
+    brown = np.array([70, 45, 20], float)
+    g = np.clip((0.18 - u) / 0.18, 0.0, 1.0)[..., None]
+    img = yellow * (1 - g) + green * g
+    img = np.broadcast_to(img, (height, width, 3)).copy()
+    ridge = np.abs(((v * 5) % 1.0) - 0.5) > 0.44
+    img[np.broadcast_to(ridge, (height, width))] *= 0.82
+    tips = (u < 0.05) | (u > 0.95)
+    img[np.broadcast_to(tips, (height, width))] = brown
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def bottle_texture(width: int = 128, height: int = 256) -> np.ndarray:
+    """A green bottle with a white, red-striped label round its middle and a white cap.
+
+    Rows run top (v = 1, the cap) to bottom (v = 0), as pybullet maps OBJ UVs.
+    """
+    img = np.zeros((height, width, 3), np.uint8)
+    img[:] = (35, 135, 60)
+    v = 1.0 - (np.arange(height) + 0.5) / height
+    label = (v > 0.22) & (v < 0.52)
+    img[label] = (235, 235, 230)
+    stripe = (v > 0.33) & (v < 0.41)
+    img[stripe] = (200, 40, 40)
+    cap = v > 0.935
+    img[cap] = (240, 240, 240)
+    return img

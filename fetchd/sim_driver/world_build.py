@@ -31,6 +31,8 @@ OBJECT_PHYSICS = {
     "bowl": (0.25, 1.0, (0.95, 0.95, 0.93, 1.0)),
     "bottle": (0.30, 1.0, (0.15, 0.55, 0.2, 1.0)),
 }
+#: objects whose generated mesh carries a texture (the rest are plain-coloured)
+OBJECT_TEXTURES = {"banana": textures.banana_texture, "bottle": textures.bottle_texture}
 MUG_SCALE = 0.8    # pybullet's mug is 82 mm across; 66 mm fits the 74 mm gripper
 
 
@@ -140,10 +142,15 @@ class WorldBuilder:
             uid = p.loadURDF("objects/mug.urdf", pos, _quat(o.yaw), globalScaling=MUG_SCALE, physicsClientId=cid)
         else:
             path = str(self._meshes[o.cls])
-            col = p.createCollisionShape(p.GEOM_MESH, fileName=path, physicsClientId=cid)
-            vis = p.createVisualShape(p.GEOM_MESH, fileName=path, rgbaColor=rgba,
+            skin = OBJECT_TEXTURES.get(o.cls)
+            col_path = str(self._meshes.get(f"{o.cls}_collision", path))
+            col = p.createCollisionShape(p.GEOM_MESH, fileName=col_path, physicsClientId=cid)
+            vis = p.createVisualShape(p.GEOM_MESH, fileName=path, rgbaColor=(1, 1, 1, 1) if skin else rgba,
                                       specularColor=(0.3, 0.3, 0.3), physicsClientId=cid)
             uid = p.createMultiBody(mass, col, vis, pos, _quat(o.yaw), physicsClientId=cid)
+            if skin:
+                tex = self._plate_texture(f"skin_{o.cls}", skin)
+                p.changeVisualShape(uid, -1, textureUniqueId=tex, physicsClientId=cid)
         p.changeDynamics(uid, -1, mass=mass, lateralFriction=friction, spinningFriction=0.002,
                          rollingFriction=0.0005, physicsClientId=cid)
         return uid
