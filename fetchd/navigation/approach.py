@@ -1,0 +1,90 @@
+"""The mapped-mode approach rules, as a pure state machine with injected time.
+
+Once the target is confirmed, the navigator plans to its estimated position and
+follows the path. Depth misregistration and pose lag put that estimate in the
+wrong place, so the approach keeps checking the live image: if the target
+drifts more than ``drift_stop_px`` off the image centre the robot stops and
+turns in place (at ``align_turn_rate``, towards the target) until it is back
+within ``drift_resume_px`` — the hysteresis stops it dithering at the threshold
+— and then replans from the fresh estimate. The approach ends *reached* when
+the target is within ``standoff`` of the base origin, and *failed* when no
+sighting has arrived for ``target_lost_timeout`` (the mission then searches
+again, or switches to vision mode).
+
+States: ``idle`` (no estimate yet: keep exploring), ``following`` (the navigator
+follows a path to :attr:`goal`), ``aligning``, ``reached``, ``failed``. The
+actions returned: ``plan`` (stop and plan to ``command.goal`` now), ``follow``
+(keep following the current path with the
+:class:`~fetchd.navigation.follower.PathFollower`), ``drive`` (the in-place turn
+while aligning), ``stop``, ``reached``, ``failed``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+from ..drivers.types import Pose2D
+from .commands import Command, stop
+from .params import section
+from .sighting import Sighting
+
+FOLLOW = Command("follow", reason="following the path")
+
+
+class Approach:
+    """``update(now, pose, sighting)`` each navigator cycle; ``sighting`` is None when none is new."""
+
+    def __init__(self, cfg: Mapping) -> None:
+        cfg = section(cfg)
+        self.standoff = float(cfg["standoff"])
+        self.drift_stop = float(cfg["drift_stop_px"])
+        self.drift_resume = float(cfg["drift_resume_px"])
+        self.turn_rate = float(cfg["align_turn_rate"])
+        self.lost_timeout = float(cfg["target_lost_timeout"])
+        self.duration = float(cfg["command_duration"])
+        self.state = "idle"
+        self.goal: tuple[float, float] | None = None
+        self.last: Sighting | None = None
+        self.reason = ""
+
+    def update(self, now: float, pose: Pose2D, sighting: Sighting | None) -> Command:
+        if self.state in ("reached", "failed"):
+            return stop(self.state, self.reason, self.goal)
+        if sighting is not None:
+            self.last = sighting
+            if sighting.world is not None:
+                self.goal = sighting.world
+        if self.last is None:
+            return stop("stop", "no sighting of the target yet; keep exploring")
+        if now - self.last.stamp > self.lost_timeout:
+            return self._end("failed", f"target not seen for {now - self.last.stamp:.1f} s "
+                                       f"(limit {self.lost_timeout:g} s)")
+        if self.goal is not None and math.hypot(self.goal[0] - pose.x, self.goal[1] - pose.y) <= self.standoff:
+            return self._end("reached", f"target within the {self.standoff:g} m standoff")
+        offset = self.last.offset_px
+        fresh = sighting is not None
+        if self.state == "aligning":
+            if fresh and abs(offset) <= self.drift_resume:
+                self.state = "following"
+                return stop("plan", f"target re-centred ({offset:+.0f} px); replanning", self.goal)
+            return self._turn(offset)
+        if fresh and abs(offset) > self.drift_stop:
+            self.state = "aligning"
+            return self._turn(offset)
+        if self.state == "idle":
+            if self.goal is None:
+                return stop("stop", "target seen but not localised yet")
+            self.state = "following"
+            return stop("plan", "target confirmed; planning the approach", self.goal)
+        return FOLLOW
+
+    def _turn(self, offset: float) -> Command:
+        angular = -math.copysign(self.turn_rate, offset)
+        return Command("drive", 0.0, angular, self.duration,
+                       f"target {offset:+.0f} px off centre; turning to re-centre")
+
+    def _end(self, state: str, reason: str) -> Command:
+        self.state = state
+        self.reason = reason
+        return stop(state, reason, self.goal)

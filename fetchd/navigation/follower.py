@@ -1,0 +1,82 @@
+"""Path following: proportional heading control towards the next waypoint.
+
+The follower drives towards the first waypoint not yet reached (within
+``waypoint_tolerance``). Angular speed is ``heading_gain`` × heading error,
+limited to ``max_turn_rate``; with a heading error above
+``rotate_in_place_deg`` it turns in place (a diff-drive base sweeping a wide arc
+near furniture leaves the cells the planner checked), otherwise it drives at
+``cruise_speed`` scaled by the cosine of the error and slowed near the last
+waypoint so it stops on it rather than past it. Each update first applies the
+reactive depth check: an obstacle in the corridor nearer than
+``reactive_stop_dist`` stops the robot and asks for a replan, and the follower
+stays stopped until it is given a new path. The caller renews the command every
+update; each lasts ``command_duration``, so a navigator that dies leaves a robot
+that stops by itself.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+from ..drivers.types import Pose2D
+from .commands import Command, stop, wrap_angle
+from .params import section
+
+
+class PathFollower:
+    """``set_path`` then ``update(now, pose, clearance)`` each navigator cycle."""
+
+    def __init__(self, cfg: Mapping) -> None:
+        cfg = section(cfg)
+        self.gain = float(cfg["heading_gain"])
+        self.max_turn = float(cfg["max_turn_rate"])
+        self.cruise = float(cfg["cruise_speed"])
+        self.tolerance = float(cfg["waypoint_tolerance"])
+        self.turn_in_place = math.radians(float(cfg["rotate_in_place_deg"]))
+        self.stop_dist = float(cfg["reactive_stop_dist"])
+        self.duration = float(cfg["command_duration"])
+        self._path: list[tuple[float, float]] = []
+        self._index = 0
+        self._halted: str = "no path"
+
+    def set_path(self, waypoints: Sequence[tuple[float, float]]) -> None:
+        """Follow ``waypoints`` (world x, y), the first usually the robot's own start cell."""
+        self._path = [(float(x), float(y)) for x, y in waypoints]
+        self._index = 0
+        self._halted = "" if self._path else "no path"
+
+    def clear(self) -> None:
+        self.set_path([])
+
+    @property
+    def remaining(self) -> list[tuple[float, float]]:
+        """Waypoints not yet reached."""
+        return self._path[self._index:]
+
+    def update(self, now: float, pose: Pose2D, clearance: float = math.inf) -> Command:
+        """The command for this cycle at time ``now`` (the pose is the latest odometry)."""
+        if self._halted:
+            return stop("stop", self._halted)
+        while self._index < len(self._path):
+            x, y = self._path[self._index]
+            if math.hypot(x - pose.x, y - pose.y) > self.tolerance:
+                break
+            self._index += 1
+        if self._index >= len(self._path):
+            goal = self._path[-1]
+            self._halted = "goal reached"
+            return stop("reached", "goal reached", goal)
+        if clearance < self.stop_dist:
+            self._halted = f"obstacle {clearance:.2f} m ahead; waiting for a new path"
+            return stop("replan", f"obstacle {clearance:.2f} m ahead (reactive stop)")
+        x, y = self._path[self._index]
+        error = wrap_angle(math.atan2(y - pose.y, x - pose.x) - pose.theta)
+        angular = max(-self.max_turn, min(self.max_turn, self.gain * error))
+        if abs(error) > self.turn_in_place:
+            return Command("drive", 0.0, angular, self.duration, "turning towards the next waypoint")
+        gx, gy = self._path[-1]
+        to_goal = math.hypot(gx - pose.x, gy - pose.y)
+        linear = min(self.cruise * math.cos(error), to_goal)
+        return Command("drive", max(0.0, linear), angular, self.duration,
+                       f"waypoint {self._index} of {len(self._path) - 1}")

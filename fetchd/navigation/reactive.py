@@ -1,0 +1,57 @@
+"""The reactive depth check: is something in the forward corridor, nearer than it should be?
+
+The map can be stale (a person walks in, a chair was never seen) and vision
+mode has no map at all, so every drive decision is also checked against the
+latest depth frame. Depth points are taken to the base frame; those in the
+obstacle height band (``obstacle_min_z`` .. ``obstacle_max_z``), ahead of the
+base origin and within the robot's half-width (``robot_radius``) plus
+``reactive_corridor_margin`` of its centre line form the corridor. The nearest
+one's forward distance, measured from the base origin like every navigation
+distance, is the *clearance*. Pixels inside ``exclude_box`` (the target's
+detection box) are ignored, so approaching the target does not stop on the
+target itself.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..drivers.types import RGBDFrame
+from .params import section
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """Forward distance (m) to the nearest corridor obstacle (inf: none) and the verdict."""
+
+    distance: float
+    blocked: bool
+    points: int
+
+
+def forward_clearance(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[float] | None = None,
+                      stride: int = 4) -> Clearance:
+    """Check ``frame`` (pixels on a ``stride`` lattice) against the forward corridor."""
+    cfg = section(cfg)
+    intr = frame.intrinsics
+    depth = frame.depth[::stride, ::stride].astype(np.float64)
+    vv, uu = np.mgrid[0:intr.height:stride, 0:intr.width:stride].astype(np.float64)
+    keep = np.isfinite(depth) & (depth > 0.0)
+    if exclude_box is not None:
+        x1, y1, x2, y2 = exclude_box
+        keep &= ~((uu >= x1) & (uu <= x2) & (vv >= y1) & (vv <= y2))
+    d, uu, vv = depth[keep], uu[keep], vv[keep]
+    pts = np.stack([(uu - intr.cx) / intr.fx * d, (vv - intr.cy) / intr.fy * d, d])
+    m = frame.camera_pose
+    base = m[:3, :3] @ pts + m[:3, 3:4]
+    half = float(cfg["robot_radius"]) + float(cfg["reactive_corridor_margin"])
+    band = (base[2] >= float(cfg["obstacle_min_z"])) & (base[2] <= float(cfg["obstacle_max_z"]))
+    ahead = (base[0] > 0.0) & (np.abs(base[1]) <= half) & band
+    if not ahead.any():
+        return Clearance(math.inf, False, 0)
+    dist = float(base[0][ahead].min())
+    return Clearance(dist, dist < float(cfg["reactive_stop_dist"]), int(ahead.sum()))

@@ -1,0 +1,136 @@
+"""Vision-only navigation: scan, centre, drive, stop — no map, no planner.
+
+The fallback for when the mapped mode fails (or is not wanted): it needs only
+the detector and the depth at the target. States:
+
+* ``scanning`` — turn in place at ``vision_scan_rate`` until the target is
+  seen; a whole turn (2π of odometry heading) without a sighting fails, since
+  the target is not in view of this spot.
+* ``driving`` — steer to keep the target centred (``heading_gain`` × bearing)
+  and drive at ``vision_speed``, ramping down linearly inside
+  ``vision_slow_dist`` of the standoff. A target more than ``drift_stop_px`` off
+  centre stops forward motion until it is back within ``drift_resume_px`` (the
+  same hysteresis as the mapped approach). Within ``standoff`` → ``reached``.
+  No sighting for ``target_lost_timeout`` → back to scanning.
+* ``blocked`` — the reactive check found something in the corridor nearer than
+  ``reactive_stop_dist`` and nearer than the target itself (the target in front
+  of the robot is not an obstacle): stop; driving resumes when the corridor
+  clears, and ``vision_blocked_timeout`` seconds blocked fails — this mode gives
+  up obstacle avoidance, so it cannot go round.
+* ``reached`` / ``failed`` — terminal; :attr:`reason` says why.
+
+Time is injected; each update returns a :class:`~fetchd.navigation.commands.Command`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+from ..drivers.types import Pose2D
+from .commands import Command, stop, wrap_angle
+from .params import section
+from .sighting import Sighting
+
+#: a corridor obstacle this close to the target's range is the target itself
+TARGET_MARGIN = 0.10
+#: slowest fraction of vision_speed inside the slow-down zone (so the robot does not stall short)
+MIN_SPEED_FRACTION = 0.25
+
+
+class VisionNavigator:
+    """``update(now, pose, sighting, clearance)`` each cycle; ``sighting`` None when none is new."""
+
+    def __init__(self, cfg: Mapping) -> None:
+        cfg = section(cfg)
+        self.scan_rate = float(cfg["vision_scan_rate"])
+        self.speed = float(cfg["vision_speed"])
+        self.slow_dist = float(cfg["vision_slow_dist"])
+        self.standoff = float(cfg["standoff"])
+        self.gain = float(cfg["heading_gain"])
+        self.max_turn = float(cfg["max_turn_rate"])
+        self.drift_stop = float(cfg["drift_stop_px"])
+        self.drift_resume = float(cfg["drift_resume_px"])
+        self.lost_timeout = float(cfg["target_lost_timeout"])
+        self.blocked_timeout = float(cfg["vision_blocked_timeout"])
+        self.stop_dist = float(cfg["reactive_stop_dist"])
+        self.duration = float(cfg["command_duration"])
+        self.state = "scanning"
+        self.reason = ""
+        self.last: Sighting | None = None
+        self._scanned = 0.0
+        self._last_theta: float | None = None
+        self._blocked_since: float | None = None
+        self._centring = False
+
+    def update(self, now: float, pose: Pose2D, sighting: Sighting | None,
+               clearance: float = math.inf) -> Command:
+        if self.state in ("reached", "failed"):
+            return stop(self.state, self.reason)
+        if sighting is not None:
+            self.last = sighting
+        seen = self.last is not None and now - self.last.stamp <= self.lost_timeout
+        if self.state == "scanning":
+            if seen:
+                self.state = "driving"
+            else:
+                return self._scan(pose)
+        elif not seen:
+            self._enter_scan(pose)
+            return self._scan(pose)
+        return self._drive(now, clearance)
+
+    # -- scanning -----------------------------------------------------------------
+    def _enter_scan(self, pose: Pose2D) -> None:
+        self.state = "scanning"
+        self._scanned = 0.0
+        self._last_theta = pose.theta
+        self._blocked_since = None
+        self._centring = False
+
+    def _scan(self, pose: Pose2D) -> Command:
+        if self._last_theta is not None:
+            self._scanned += abs(wrap_angle(pose.theta - self._last_theta))
+        self._last_theta = pose.theta
+        if self._scanned >= 2.0 * math.pi:
+            return self._end("failed", "target not seen in a full turn")
+        return Command("drive", 0.0, self.scan_rate, self.duration,
+                       f"scanning for the target ({math.degrees(self._scanned):.0f} deg turned)")
+
+    # -- driving --------------------------------------------------------------------
+    def _drive(self, now: float, clearance: float) -> Command:
+        s = self.last
+        rng = s.range
+        if rng is not None and rng <= self.standoff:
+            return self._end("reached", f"target {rng:.2f} m away, within the {self.standoff:g} m standoff")
+        obstacle_is_target = rng is not None and clearance >= rng - TARGET_MARGIN
+        if clearance < self.stop_dist and not obstacle_is_target:
+            if self._blocked_since is None:
+                self._blocked_since = now
+            self.state = "blocked"
+            if now - self._blocked_since >= self.blocked_timeout:
+                return self._end("failed", f"blocked {clearance:.2f} m ahead for "
+                                           f"{self.blocked_timeout:g} s (vision mode cannot go round)")
+            return stop("stop", f"obstacle {clearance:.2f} m ahead (reactive stop)")
+        self._blocked_since = None
+        self.state = "driving"
+        offset = abs(s.offset_px)
+        if offset > self.drift_stop:
+            self._centring = True
+        elif offset <= self.drift_resume:
+            self._centring = False
+        angular = max(-self.max_turn, min(self.max_turn, self.gain * s.bearing))
+        if self._centring:
+            return Command("drive", 0.0, angular, self.duration,
+                           f"target {s.offset_px:+.0f} px off centre; turning to centre it")
+        if rng is None:
+            frac = MIN_SPEED_FRACTION
+        else:
+            frac = min(1.0, max(MIN_SPEED_FRACTION, (rng - self.standoff) / self.slow_dist))
+        return Command("drive", self.speed * frac, angular, self.duration,
+                       "driving towards the target" + (f", {rng:.2f} m away" if rng is not None else ""))
+
+    def _end(self, state: str, reason: str) -> Command:
+        self.state = state
+        self.reason = reason
+        return stop(state, reason)
