@@ -1,0 +1,186 @@
+"""Face recognition of known people: who is in a frame, for delivery to a named person.
+
+The engine is face_recognition (dlib's HOG face locator and ResNet encoder,
+from the ``dlib-bin`` wheels — dlib is never built from source here; see the
+``faces`` extra). :class:`DlibFaceEncoder` imports it when built, so the
+daemon starts, and ``fetchctl faces list`` runs, without the extra.
+
+Per frame :class:`FaceRecogniser` locates faces, encodes them and matches each
+against the face set (:mod:`.face_store`): the person with the nearest
+encoding is named if that distance is within ``faces.tolerance`` (0.6, the
+library's own threshold), else the face is "unknown"; confidence is
+``1 − distance``. Recognition costs tens to hundreds of milliseconds, so a
+:class:`RateLimiter` on the frames' capture stamps holds it to
+``faces.rate_hz`` (at most 10 Hz): people do not move fast enough to need
+more, and the object detector shares the CPU.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ..drivers.types import RGBDFrame
+from ..errors import FetchdError
+from .face_store import FaceStore, KnownFaces
+
+__all__ = ["FaceDetection", "FaceRecogniser", "DlibFaceEncoder", "RateLimiter",
+           "FaceRecognitionUnavailable", "UNKNOWN", "match_faces"]
+
+UNKNOWN = "unknown"
+HOW_TO_INSTALL = ("pip install dlib-bin 'setuptools<81' && "
+                  "pip install --no-deps face_recognition face_recognition_models Click "
+                  "(the 'faces' extra; never let pip build dlib from source)")
+
+
+class FaceRecognitionUnavailable(FetchdError):
+    """face_recognition (or dlib, or its models) cannot be imported."""
+
+
+class DlibFaceEncoder:
+    """face_recognition's locator and encoder with fetchd's settings.
+
+    ``settings`` names everything an encoding depends on, so the on-disk cache
+    is rebuilt when any of it changes.
+    """
+
+    def __init__(self, model: str = "hog", upsample: int = 1, jitters: int = 1) -> None:
+        if model not in ("hog", "cnn"):
+            raise ValueError(f"face model must be 'hog' or 'cnn', got {model!r}")
+        try:
+            import face_recognition
+        except (ImportError, SystemExit) as exc:   # face_recognition exits when its models are missing
+            raise FaceRecognitionUnavailable(
+                f"face recognition needs face_recognition with dlib: {HOW_TO_INSTALL}: {exc}") from exc
+        self._fr = face_recognition
+        self.model = model
+        self.upsample = int(upsample)
+        self.jitters = int(jitters)
+        self.settings = (f"face_recognition {getattr(face_recognition, '__version__', '?')} "
+                         f"locate={model} upsample={self.upsample} jitters={self.jitters} landmarks=small")
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any]) -> "DlibFaceEncoder":
+        sec = cfg.get("faces", cfg)
+        return cls(sec.get("model", "hog"), int(sec.get("upsample", 1)), int(sec.get("jitters", 1)))
+
+    def locate(self, rgb: np.ndarray) -> list[tuple[int, int, int, int]]:
+        return [tuple(int(v) for v in b) for b in self._fr.face_locations(
+            _contiguous_rgb(rgb), number_of_times_to_upsample=self.upsample, model=self.model)]
+
+    def encode(self, rgb: np.ndarray, boxes: Sequence[tuple[int, int, int, int]]) -> np.ndarray:
+        if not boxes:
+            return np.zeros((0, 128))
+        return np.stack(self._fr.face_encodings(_contiguous_rgb(rgb), list(boxes),
+                                                num_jitters=self.jitters, model="small"))
+
+
+def _contiguous_rgb(rgb: np.ndarray) -> np.ndarray:
+    img = np.asarray(rgb)
+    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+        raise ValueError(f"face recognition needs an H×W×3 uint8 RGB image, got {img.shape} {img.dtype}")
+    return np.ascontiguousarray(img)   # dlib refuses strided views
+
+
+@dataclass(frozen=True)
+class FaceDetection:
+    """One face: box (x1, y1, x2, y2 pixels), who (a name or "unknown"), how sure.
+
+    ``distance`` is to the nearest known encoding (inf when the set is empty);
+    ``confidence = max(0, 1 − distance)`` for named and unknown faces alike,
+    so an "unknown" with a high confidence is a near miss worth enrolling.
+    """
+
+    box: tuple[int, int, int, int]
+    name: str
+    confidence: float
+    distance: float
+    stamp: float | None = None
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "confidence": round(self.confidence, 4),
+                "box": list(self.box), "stamp": self.stamp}
+
+
+def match_faces(encodings: np.ndarray, known: KnownFaces,
+                tolerance: float) -> list[tuple[str, float]]:
+    """(name or "unknown", distance) for each encoding: nearest known encoding, within tolerance."""
+    out = []
+    for enc in np.atleast_2d(encodings):
+        if not len(known.names):
+            out.append((UNKNOWN, math.inf))
+            continue
+        d = np.linalg.norm(known.encodings - enc, axis=1)
+        i = int(np.argmin(d))
+        out.append((known.names[i] if d[i] <= tolerance else UNKNOWN, float(d[i])))
+    return out
+
+
+class RateLimiter:
+    """Lets a call through at most ``rate_hz`` times per second of *stamp* time.
+
+    Driven by capture stamps, not the wall clock, so the simulator at any
+    speed-up and the tests (which never sleep) see the same behaviour. A stamp
+    earlier than the last one let through (a clock reset) lets the next call
+    through and restarts the schedule.
+    """
+
+    def __init__(self, rate_hz: float) -> None:
+        if not rate_hz > 0:
+            raise ValueError(f"rate must be positive Hz, got {rate_hz!r}")
+        self.period = 1.0 / float(rate_hz)
+        self._last: float | None = None
+        self._lock = threading.Lock()
+
+    def ready(self, stamp: float) -> bool:
+        with self._lock:
+            # 1 µs slack: 10 Hz frames stamped 0.1 s apart in floating point must all pass
+            if self._last is None or stamp < self._last or stamp - self._last >= self.period - 1e-6:
+                self._last = stamp
+                return True
+            return False
+
+
+class FaceRecogniser:
+    """Names the faces in frames, against a face set, at a limited rate (one worker owns it)."""
+
+    def __init__(self, store: FaceStore, encoder: DlibFaceEncoder, *, tolerance: float = 0.6,
+                 rate_hz: float = 10.0) -> None:
+        if not 0.0 < tolerance <= 1.0:
+            raise ValueError(f"tolerance must be in (0, 1], got {tolerance!r}")
+        self.store = store
+        self.encoder = encoder
+        self.tolerance = float(tolerance)
+        self.limiter = RateLimiter(rate_hz)
+        self.known = store.load(encoder)
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any]) -> "FaceRecogniser":
+        sec = cfg.get("faces", cfg)
+        return cls(FaceStore(sec.get("dir", "/var/lib/fetchd/faces")), DlibFaceEncoder.from_config(sec),
+                   tolerance=float(sec.get("tolerance", 0.6)), rate_hz=float(sec.get("rate_hz", 10.0)))
+
+    def reload(self) -> KnownFaces:
+        """Re-read the face set (cheap when nothing changed: a stat per photo); call after enrolment."""
+        self.known = self.store.load(self.encoder)
+        return self.known
+
+    def recognise(self, rgb: np.ndarray, stamp: float | None = None) -> list[FaceDetection]:
+        """Every face in an RGB image, largest first (no rate limit)."""
+        boxes = self.encoder.locate(rgb)
+        if not boxes:
+            return []
+        matches = match_faces(self.encoder.encode(rgb, boxes), self.known, self.tolerance)
+        out = [FaceDetection((left, top, right, bottom), name, max(0.0, 1.0 - d), d, stamp)
+               for (top, right, bottom, left), (name, d) in zip(boxes, matches)]
+        return sorted(out, key=lambda f: -(f.box[2] - f.box[0]) * (f.box[3] - f.box[1]))
+
+    def process(self, frame: RGBDFrame) -> list[FaceDetection] | None:
+        """:meth:`recognise` on a frame if the rate limit allows; None when the frame is skipped."""
+        if not self.limiter.ready(frame.stamp):
+            return None
+        return self.recognise(frame.color, frame.stamp)
