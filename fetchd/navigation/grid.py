@@ -39,7 +39,7 @@ import numpy as np
 
 from ..drivers.types import Pose2D, RGBDFrame
 from . import raycast
-from .lines import line_cells
+from .lines import clip_segments, draw_segments, to_cells
 from .params import section
 
 
@@ -135,31 +135,40 @@ class OccupancyGrid:
 
     # -- integration --------------------------------------------------------------
     def integrate(self, frame: RGBDFrame, pose: Pose2D) -> IntegrationStats:
-        """Add one frame, captured when the robot stood at ``pose`` (look it up at ``frame.stamp``)."""
-        rays = raycast.cast(frame, pose, self.cfg)
-        a_r, a_c = self.world_to_cell(rays.ax, rays.ay)
-        b_r, b_c = self.world_to_cell(rays.bx, rays.by)
-        v = rays.valid
-        rows, cols, _ = line_cells(a_r[v], a_c[v], b_r[v], b_c[v])
-        n = self.size
-        inside = (rows >= 0) & (rows < n) & (cols >= 0) & (cols < n)
-        passed = np.zeros(n * n, dtype=bool)
-        passed[rows[inside] * n + cols[inside]] = True
+        """Add one frame, captured when the robot stood at ``pose`` (look it up at ``frame.stamp``).
 
-        hr, hc = b_r[rays.hit], b_c[rays.hit]
+        The rays' clearing segments (see :mod:`~fetchd.navigation.raycast`) are
+        clipped to the grid and drawn, all in one OpenCV call, into a per-frame
+        mask of passed cells; hit cells are marked from the rays' end points.
+        """
+        rays = raycast.cast(frame, pose, self.cfg)
+        n, res = self.size, self.resolution
+        v = rays.valid
+        ok, ar, ac, br, bc = clip_segments((rays.ay[v] - self.y0) / res, (rays.ax[v] - self.x0) / res,
+                                           (rays.by[v] - self.y0) / res, (rays.bx[v] - self.x0) / res, n)
+        r0, c0 = to_cells(ar[ok], ac[ok], n)
+        r1, c1 = to_cells(br[ok], bc[ok], n)
+        # neighbouring rays often start and end in the same cells; a segment drawn twice adds
+        # nothing under the per-frame set semantics, so draw each distinct one once (~3x fewer)
+        _, first = np.unique((r0 * n + c0) * (n * n) + (r1 * n + c1), return_index=True)
+        passed = np.zeros((n, n), dtype=np.uint8)
+        draw_segments(passed, r0[first], c0[first], r1[first], c1[first])
+
+        hr = np.floor((rays.by[rays.hit] - self.y0) / res).astype(np.int64)
+        hc = np.floor((rays.bx[rays.hit] - self.x0) / res).astype(np.int64)
         hin = (hr >= 0) & (hr < n) & (hc >= 0) & (hc < n)
-        hit = np.zeros(n * n, dtype=bool)
-        hit[hr[hin] * n + hc[hin]] = True
-        passed &= ~hit
-        hit_idx = np.flatnonzero(hit)
+        hit_idx = np.unique(hr[hin] * n + hc[hin])
+        passed_flat = passed.reshape(-1)
+        passed_flat[hit_idx] = 0
+        freed = passed.astype(bool)
         with self._lock:
+            self.log_odds[freed] += self._miss
             flat = self.log_odds.reshape(-1)
-            flat[passed] += self._miss
             flat[hit_idx] += self._hit
-            np.clip(flat, -self._limit, self._limit, out=flat)
+            np.clip(self.log_odds, -self._limit, self._limit, out=self.log_odds)
             certified = self._apply_viewpoints(hit_idx, rays.cam_x, rays.cam_y)
         return IntegrationStats(rays=int(rays.valid.size), hits=int(rays.hit.sum()),
-                                cells_hit=int(hit_idx.size), cells_freed=int(passed.sum()),
+                                cells_hit=int(hit_idx.size), cells_freed=int(np.count_nonzero(passed)),
                                 cells_certified=certified)
 
     def _apply_viewpoints(self, hit_idx: np.ndarray, cam_x: float, cam_y: float) -> int:

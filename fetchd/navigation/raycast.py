@@ -32,11 +32,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Mapping
 
 import numpy as np
 
 from ..drivers.types import Intrinsics, Pose2D, RGBDFrame
+
+
+@lru_cache(maxsize=8)
+def _pixels(width: int, height: int, rays_per_frame: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Row and column index of every sampled pixel (int and float), cached per image size."""
+    cols, rows = sample_grid(Intrinsics(width, height, 1.0, 1.0, 0.0, 0.0), rays_per_frame)
+    vi, ui = np.repeat(rows, cols.size), np.tile(cols, rows.size)
+    for a in (vi, ui):
+        a.setflags(write=False)
+    return vi, ui, vi.astype(np.float64), ui.astype(np.float64)
 
 
 def sample_grid(intr: Intrinsics, rays_per_frame: int) -> tuple[np.ndarray, np.ndarray]:
@@ -79,10 +90,8 @@ def camera_world(frame: RGBDFrame, pose: Pose2D) -> tuple[float, float, float]:
 def cast(frame: RGBDFrame, pose: Pose2D, cfg: Mapping) -> RaySegments:
     """Classify the sampled rays of ``frame`` (captured at ``pose``) by the rules above."""
     intr = frame.intrinsics
-    cols, rows = sample_grid(intr, int(cfg["rays_per_frame"]))
-    uu = np.tile(cols, rows.size).astype(np.float64)
-    vv = np.repeat(rows, cols.size).astype(np.float64)
-    d = frame.depth[np.repeat(rows, cols.size), np.tile(cols, rows.size)].astype(np.float64)
+    vi, ui, vv, uu = _pixels(intr.width, intr.height, int(cfg["rays_per_frame"]))
+    d = frame.depth[vi, ui].astype(np.float64)
     with np.errstate(invalid="ignore"):
         present = np.isfinite(d) & (d > 0.0)
     uu, vv, d = uu[present], vv[present], d[present]
