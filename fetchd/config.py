@@ -210,8 +210,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
                         "the simulator's bins carry 0.173 m tags)"),
         "destinations": Field([], tag_destinations, "tag ids as named destinations, e.g. "
                               "[{id = 2, name = \"banana bin\"}]; a command may name the bin or say 'tag:2'"),
-        "decimate": Field(1.0, number(1.0, 8.0), "quad decimation: detect on an image this many times smaller "
-                          "(faster, shorter range); the corners are refined at full resolution"),
+        "decimate": Field(2.0, number(1.0, 8.0), "quad decimation: find tags in an image this many times smaller, "
+                          "then refine corners at full resolution; at 640x480 2 takes ~11 ms and reads 0.173 m tags "
+                          "to ~6 m, 1 takes ~45 ms and reaches ~8 m"),
         "threads": Field(1, integer(1, 16), "threads the tag detector uses"),
     },
     "faces": {
@@ -224,6 +225,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "upsample": Field(1, integer(0, 3), "times the image is upsampled to find faces (1 finds faces "
                           "down to about 40 px; each step costs about 4x)"),
         "jitters": Field(1, integer(1, 100), "re-samplings per encoding (more: slightly more accurate, linearly slower)"),
+        "reuse_s": Field(1.0, number(0.0, 10.0), "a face that stays where it was recognised keeps its name this "
+                         "long before it is encoded again (0: encode every face in every frame)"),
     },
     "sim": {
         "world": Field("home-1", one_of("home-1", "random"), "simulated world: the fixed 'home-1' or one generated from sim.seed"),

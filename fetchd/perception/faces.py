@@ -13,6 +13,14 @@ library's own threshold), else the face is "unknown"; confidence is
 :class:`RateLimiter` on the frames' capture stamps holds it to
 ``faces.rate_hz`` (at most 10 Hz): people do not move fast enough to need
 more, and the object detector shares the CPU.
+
+Encoding is the dear part (dlib's ResNet takes ~80 ms per face on this
+project's CPUs, locating all faces in a 640×480 frame 25–100 ms), so a face
+found where a face was recognised a moment ago (box IoU ≥ ``reuse_iou``, the
+earlier encoding at most ``faces.reuse_s`` old by the frames' stamps) keeps
+that identity without being encoded again. A person standing in view is then
+re-encoded once per ``reuse_s`` instead of on every frame; one who walks in,
+moves fast or swaps places with another gets a fresh encoding.
 """
 
 from __future__ import annotations
@@ -149,38 +157,91 @@ class FaceRecogniser:
     """Names the faces in frames, against a face set, at a limited rate (one worker owns it)."""
 
     def __init__(self, store: FaceStore, encoder: DlibFaceEncoder, *, tolerance: float = 0.6,
-                 rate_hz: float = 10.0) -> None:
+                 rate_hz: float = 10.0, reuse_s: float = 1.0, reuse_iou: float = 0.5) -> None:
         if not 0.0 < tolerance <= 1.0:
             raise ValueError(f"tolerance must be in (0, 1], got {tolerance!r}")
+        if reuse_s < 0 or not 0.0 < reuse_iou <= 1.0:
+            raise ValueError("reuse_s must be >= 0 seconds and reuse_iou in (0, 1]")
         self.store = store
         self.encoder = encoder
         self.tolerance = float(tolerance)
         self.limiter = RateLimiter(rate_hz)
+        self.reuse_s = float(reuse_s)
+        self.reuse_iou = float(reuse_iou)
+        self.encoded = 0                  # faces encoded so far (the costly step), for status
+        self.reused = 0                   # faces that kept a recent identity instead
+        self._recent: list[tuple[tuple[int, int, int, int], str, float, float]] = []
         self.known = store.load(encoder)
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> "FaceRecogniser":
         sec = cfg.get("faces", cfg)
         return cls(FaceStore(sec.get("dir", "/var/lib/fetchd/faces")), DlibFaceEncoder.from_config(sec),
-                   tolerance=float(sec.get("tolerance", 0.6)), rate_hz=float(sec.get("rate_hz", 10.0)))
+                   tolerance=float(sec.get("tolerance", 0.6)), rate_hz=float(sec.get("rate_hz", 10.0)),
+                   reuse_s=float(sec.get("reuse_s", 1.0)))
 
     def reload(self) -> KnownFaces:
-        """Re-read the face set (cheap when nothing changed: a stat per photo); call after enrolment."""
+        """Re-read the face set (cheap when nothing changed: a stat per photo); call after enrolment.
+
+        Recent identities are forgotten, since a newly enrolled person may be one of them.
+        """
         self.known = self.store.load(self.encoder)
+        self._recent = []
         return self.known
 
     def recognise(self, rgb: np.ndarray, stamp: float | None = None) -> list[FaceDetection]:
-        """Every face in an RGB image, largest first (no rate limit)."""
-        boxes = self.encoder.locate(rgb)
-        if not boxes:
-            return []
-        matches = match_faces(self.encoder.encode(rgb, boxes), self.known, self.tolerance)
-        out = [FaceDetection((left, top, right, bottom), name, max(0.0, 1.0 - d), d, stamp)
-               for (top, right, bottom, left), (name, d) in zip(boxes, matches)]
+        """Every face in an RGB image, largest first (no rate limit).
+
+        With a ``stamp``, faces that stayed put keep their recent identity (see
+        the module docstring); without one, every face is encoded.
+        """
+        located = [(left, top, right, bottom) for (top, right, bottom, left) in self.encoder.locate(rgb)]
+        results: list[tuple[tuple[int, int, int, int], str, float, float | None]] = []
+        todo = []
+        for box in located:
+            prior = self._prior(box, stamp)
+            if prior is None:
+                todo.append(box)
+            else:
+                results.append((box, prior[1], prior[2], prior[3]))
+                self.reused += 1
+        if todo:
+            encs = self.encoder.encode(rgb, [(t, r, b, l) for (l, t, r, b) in todo])
+            self.encoded += len(todo)
+            for box, (name, d) in zip(todo, match_faces(encs, self.known, self.tolerance)):
+                results.append((box, name, d, stamp))
+        if stamp is not None:
+            self._recent = [r for r in results if r[3] is not None]
+        out = [FaceDetection(box, name, max(0.0, 1.0 - d), d, stamp) for box, name, d, _ in results]
         return sorted(out, key=lambda f: -(f.box[2] - f.box[0]) * (f.box[3] - f.box[1]))
+
+    def _prior(self, box, stamp):
+        """A recent identity for a face at ``box``: (box, name, distance, stamp encoded) or None."""
+        if stamp is None or self.reuse_s <= 0:
+            return None
+        best, best_iou = None, self.reuse_iou
+        for r in self._recent:
+            if not 0.0 <= stamp - r[3] <= self.reuse_s:
+                continue
+            iou = _iou(box, r[0])
+            if iou >= best_iou:
+                best, best_iou = r, iou
+        if best is not None:
+            self._recent.remove(best)   # one face, one identity: two boxes never share it
+        return best
 
     def process(self, frame: RGBDFrame) -> list[FaceDetection] | None:
         """:meth:`recognise` on a frame if the rate limit allows; None when the frame is skipped."""
         if not self.limiter.ready(frame.stamp):
             return None
         return self.recognise(frame.color, frame.stamp)
+
+
+def _iou(a, b) -> float:
+    """Intersection over union of two (x1, y1, x2, y2) boxes."""
+    iw = min(a[2], b[2]) - max(a[0], b[0])
+    ih = min(a[3], b[3]) - max(a[1], b[1])
+    if iw <= 0 or ih <= 0:
+        return 0.0
+    inter = iw * ih
+    return inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)

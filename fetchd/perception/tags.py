@@ -172,7 +172,7 @@ class TagDetector:
 
     def __init__(self, family: str = "tag36h11", size_m: float = 0.173, *,
                  destinations: Destinations | None = None, threads: int = 1,
-                 decimate: float = 1.0, min_margin: float = 20.0) -> None:
+                 decimate: float = 2.0, min_margin: float = 20.0) -> None:
         if family not in FAMILY_SIZES:
             raise ValueError(f"unknown tag family {family!r}; known: {', '.join(FAMILY_SIZES)}")
         if not size_m > 0:
@@ -196,7 +196,7 @@ class TagDetector:
         sec = cfg.get("tags", cfg)
         return cls(sec.get("family", "tag36h11"), float(sec.get("size_m", 0.173)),
                    destinations=Destinations.from_config(sec), threads=int(sec.get("threads", 1)),
-                   decimate=float(sec.get("decimate", 1.0)))
+                   decimate=float(sec.get("decimate", 2.0)))
 
     def detect(self, image: np.ndarray, intrinsics: Intrinsics, *,
                camera_pose: np.ndarray | None = None, base_pose: Pose2D | None = None,

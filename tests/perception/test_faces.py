@@ -198,6 +198,23 @@ def test_cache_is_reused_and_refreshed_when_a_photo_changes(tmp_path, encoder):
         assert list(z["keys"]) == ["astronaut/a.png"]
 
 
+@needs_fr
+def test_a_face_that_stays_put_is_not_re_encoded_every_frame(enrolled, encoder):
+    store, *_ = enrolled
+    counting = CountingEncoder(encoder)
+    rec = FaceRecogniser(store, counting, tolerance=0.6, reuse_s=1.0)
+    still = _scene((_astronaut_head(), 0.8, 60, 120))
+    names = [[f.name for f in rec.recognise(still, stamp=i / 10)] for i in range(13)]
+    assert names == [["astronaut"]] * 13
+    assert counting.encodes == 2                  # at t = 0 and again at t = 1.1, after reuse_s
+    moved = _scene((_astronaut_head(), 0.8, 380, 160))
+    [f] = rec.recognise(moved, stamp=1.3)         # somewhere else: a fresh encoding
+    assert f.name == "astronaut" and counting.encodes == 3
+    assert rec.encoded == 3 and rec.reused == 11
+    rec.recognise(moved)                          # no stamp: always encodes
+    assert counting.encodes == 4
+
+
 class _NoFaces:
     settings = "none"
 
