@@ -10,7 +10,7 @@ by default) runs on the frame. A trial is a hit when a box of the right class
 with confidence ≥ 0.5 overlaps the object's ground-truth box (from the
 segmentation mask) with IoU ≥ 0.3.
 
-    .venv/bin/python scripts/sim_recall.py [--model PATH] [--headings 6] [--json]
+    .venv/bin/python scripts/sim_recall.py [--model PATH] [--headings 6] [--distances 1,2,3] [--json]
 
 Moving the *objects* between trials (resetBasePositionAndOrientation) is a
 measurement harness's privilege; the robot itself never teleports.
@@ -76,7 +76,7 @@ def look_at(sim: Simulation, head: SimHead, target: np.ndarray) -> None:
     sim.clock.sleep_until(sim.clock.now() + 1.0)
 
 
-def measure(detector: YoloDetector, headings: int) -> dict:
+def measure(detector: YoloDetector, headings: int, distances=DISTANCES) -> dict:
     results: dict = {}
     for cls in TARGET_CLASSES:
         params = SimParams.with_overrides(camera_width=640, camera_height=480)
@@ -89,7 +89,7 @@ def measure(detector: YoloDetector, headings: int) -> dict:
             uid = sim.world.objects[f"{cls}_1"][0]
             stand = sim.world.furniture["stand"]
             per_distance = {}
-            for d in DISTANCES:
+            for d in distances:
                 hits, trials, confs = 0, 0, []
                 for k in range(headings):
                     for on_table in (False, True):
@@ -128,19 +128,21 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--model", default=str(DEFAULT_MODEL), help="YOLOv8 ONNX model")
     ap.add_argument("--headings", type=int, default=6, help="object headings per distance and surface")
+    ap.add_argument("--distances", default="1,2,3", help="comma-separated distances, metres")
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
     args = ap.parse_args(argv)
+    distances = tuple(float(d) for d in args.distances.split(","))
     detector = YoloDetector(args.model, DetectorSettings(threads=2))
     t0 = time.perf_counter()
-    results = measure(detector, args.headings)
+    results = measure(detector, args.headings, distances)
     if args.json:
         print(json.dumps(results, indent=2))
     else:
         print(f"YOLO recall (conf >= {CONF}, IoU >= {IOU}) on 640x480 tiny-renderer frames, "
               f"{2 * args.headings} trials per cell (floor and 0.40 m table)")
-        print(f"{'class':8s}" + "".join(f"{d:>16.0f} m" for d in DISTANCES))
+        print(f"{'class':8s}" + "".join(f"{d:>16.1f} m" for d in distances))
         for cls, row in results.items():
-            cells = "".join(f"{row[d]['recall']:>9.2f} (c{row[d]['median_conf']:.2f})" for d in DISTANCES)
+            cells = "".join(f"{row[d]['recall']:>9.2f} (c{row[d]['median_conf']:.2f})" for d in distances)
             print(f"{cls:8s}{cells}")
         print(f"({time.perf_counter() - t0:.0f} s)")
     return 0

@@ -42,7 +42,8 @@ from .engine import Simulation
 
 NEAR, FAR = 0.05, 12.0          # render clip planes, metres
 DEPTH_MIN, DEPTH_MAX = 0.2, 10.0  # the D435's valid depth range
-LIGHT_DIRECTION = (0.4, 0.3, 1.0)
+LIGHT_BEHIND, LIGHT_ABOVE = 0.7, 0.7
+LIGHT_AMBIENT, LIGHT_DIFFUSE, LIGHT_SPECULAR = 0.55, 0.5, 0.05
 SEGMENTATION_KEEP = 8            # frames whose masks stay available to the ground-truth detector
 
 
@@ -65,6 +66,21 @@ def projection_matrix(intr: Intrinsics, near: float = NEAR, far: float = FAR) ->
     m[2, 3] = -2 * far * near / (far - near)
     m[3, 2] = -1.0
     return m.T.reshape(-1).tolist()
+
+
+def light_direction(cam_world: np.ndarray) -> list[float]:
+    """Where the light comes from: above and behind the camera, by LIGHT_BEHIND : LIGHT_ABOVE.
+
+    A fixed sun leaves every wall that faces away from it in flat ambient grey,
+    and objects in front of such a wall lose the contrast YOLO needs; light
+    from over the camera's shoulder (a ceiling light behind the robot) lights
+    whatever the camera faces, as the rooms of real photos are lit. Measured
+    with scripts/sim_recall.py: a bottle on a table went from no detection to
+    0.5 median confidence at 1 m, a bowl on a table from 0.33 to 0.6.
+    """
+    forward = cam_world[:3, 2]
+    d = -LIGHT_BEHIND * forward + np.array([0.0, 0.0, LIGHT_ABOVE])
+    return (d / np.linalg.norm(d)).tolist()
 
 
 def view_matrix(cam_world: np.ndarray) -> list[float]:
@@ -169,8 +185,8 @@ class SimCamera(SimDevice, Camera):
             flags = 0 if self.keep_segmentation else p.ER_NO_SEGMENTATION_MASK
             _, _, rgba, depth_buf, seg = p.getCameraImage(
                 intr.width, intr.height, view_matrix(cam_world), self._proj,
-                shadow=0, lightDirection=LIGHT_DIRECTION, lightAmbientCoeff=0.55,
-                lightDiffuseCoeff=0.5, lightSpecularCoeff=0.05,
+                shadow=0, lightDirection=light_direction(cam_world), lightAmbientCoeff=LIGHT_AMBIENT,
+                lightDiffuseCoeff=LIGHT_DIFFUSE, lightSpecularCoeff=LIGHT_SPECULAR,
                 renderer=p.ER_TINY_RENDERER, flags=flags, physicsClientId=sim.cid)
         self.frames_rendered += 1
         color = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)[:, :, :3])

@@ -34,6 +34,9 @@ OBJECT_PHYSICS = {
 #: objects whose generated mesh carries a texture (the rest are plain-coloured)
 OBJECT_TEXTURES = {"banana": textures.banana_texture, "bottle": textures.bottle_texture}
 MUG_SCALE = 0.8    # pybullet's mug is 82 mm across; 66 mm fits the 74 mm gripper
+#: a white mug: YOLO found it on the floor at 1 m in every heading (median 0.75) against 0–33 %
+#: for pybullet's red one under the same light — white mugs dominate COCO's cups
+MUG_RGBA = (0.95, 0.95, 0.93, 1.0)
 
 
 @dataclass
@@ -140,6 +143,7 @@ class WorldBuilder:
         pos = (o.x, o.y, o.z + 0.001)
         if o.cls == "cup":
             uid = p.loadURDF("objects/mug.urdf", pos, _quat(o.yaw), globalScaling=MUG_SCALE, physicsClientId=cid)
+            p.changeVisualShape(uid, -1, rgbaColor=MUG_RGBA, physicsClientId=cid)
         else:
             path = str(self._meshes[o.cls])
             skin = OBJECT_TEXTURES.get(o.cls)

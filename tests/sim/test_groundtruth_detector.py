@@ -12,6 +12,7 @@ from fetchd.perception.backends import make_detector
 from fetchd.sim_driver.camera import SimCamera
 from fetchd.sim_driver.groundtruth_detector import SimGroundTruthDetector
 from fetchd.sim_driver.head import SimHead
+from fetchd.sim_driver.truth import GroundTruth
 from fetchd.sim_driver.world_spec import ObjectSpec, PersonSpec, WorldSpec
 
 from .helpers import lab, make_sim
@@ -50,11 +51,13 @@ def test_detects_visible_objects_with_coco_names_and_warns(rig, caplog):
     assert sum(d["class"] == "person" for d in dets) == 1, "the face plate is part of the person"
     x1, y1, x2, y2 = by_class["cup"]["box"]
     assert 0 <= x1 < x2 <= 320 and 0 <= y1 < y2 <= 240
-    # the cup's red pixels sit inside its box
-    red = (frame.color[:, :, 0] > 150) & (frame.color[:, :, 1] < 80) & (frame.color[:, :, 2] < 80)
-    v, u = np.nonzero(red)
-    inside = (u >= x1) & (u < x2) & (v >= y1) & (v < y2)
-    assert inside.mean() > 0.9
+    # the cup's true centre, projected through the true camera, falls inside its box
+    cam = GroundTruth(sim).camera_world()
+    centre = GroundTruth(sim).object_center("cup_1")
+    x, y, z = np.linalg.inv(cam)[:3] @ np.r_[centre, 1.0]
+    intr = frame.intrinsics
+    u, v = intr.fx * x / z + intr.cx, intr.fy * y / z + intr.cy
+    assert x1 <= u <= x2 and y1 <= v <= y2
     assert detector.describe()["note"].endswith("not vision")
 
 
