@@ -203,6 +203,3 @@ def _joint_limit_force(joint: str):
         return rm.FINGER_LIMIT, rm.FINGER_FORCE
     raise KeyError(f"no position motor for joint {joint!r}")
 
-
-def wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi

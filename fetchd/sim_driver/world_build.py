@@ -153,13 +153,14 @@ class WorldBuilder:
                                       specularColor=(0.3, 0.3, 0.3), physicsClientId=cid)
             uid = p.createMultiBody(mass, col, vis, pos, _quat(o.yaw), physicsClientId=cid)
             if skin:
-                tex = self._plate_texture(f"skin_{o.cls}", skin)
+                tex = self._texture(f"skin_{o.cls}", skin)
                 p.changeVisualShape(uid, -1, textureUniqueId=tex, physicsClientId=cid)
         p.changeDynamics(uid, -1, mass=mass, lateralFriction=friction, spinningFriction=0.002,
                          rollingFriction=0.0005, physicsClientId=cid)
         return uid
 
-    def _plate_texture(self, key: str, make) -> int:
+    def _texture(self, key: str, make) -> int:
+        """Load (once per key) the texture ``make()`` draws, via a PNG in the asset directory."""
         if key not in self._plate_tex:
             path = textures.write_png(self.dir / f"{key}.png", make())
             self._plate_tex[key] = p.loadTexture(str(path), physicsClientId=self.cid)
@@ -190,7 +191,7 @@ class WorldBuilder:
         off = sx / 2 + 0.002
         plate = p.createMultiBody(0.0, -1, vis, (b.x + c * off, b.y + s * off, sz / 2), _quat(b.yaw),
                                   physicsClientId=cid)
-        tex = self._plate_texture(f"tag36h11_{b.tag_id}", lambda: textures.tag_image(b.tag_id))
+        tex = self._texture(f"tag36h11_{b.tag_id}", lambda: textures.tag_image(b.tag_id))
         p.changeVisualShape(plate, -1, textureUniqueId=tex, physicsClientId=cid)
         return uid, plate
 
@@ -213,6 +214,6 @@ class WorldBuilder:
         off = 0.102
         face = p.createMultiBody(0.0, -1, vis, (person.x + c * off, person.y + s * off, 1.64),
                                  _quat(person.yaw), physicsClientId=cid)
-        tex = self._plate_texture(f"face_{person.face}", lambda: textures.face_photo(person.face))
+        tex = self._texture(f"face_{person.face}", lambda: textures.face_photo(person.face))
         p.changeVisualShape(face, -1, textureUniqueId=tex, physicsClientId=cid)
         return uid, face

@@ -304,7 +304,7 @@ def random_home(seed: int, tag_ids: tuple[int, ...] = (0,)) -> WorldSpec:
                 furniture.append(clutter_box(f"box_{i}_{j}", spot[0], spot[1], float(rng.uniform(0, math.pi)),
                                              half, BOX_RGBAS[int(rng.integers(0, len(BOX_RGBAS)))]))
     objects = []
-    for k, cls in enumerate(TARGET_CLASSES):
+    for cls in TARGET_CLASSES:
         on_table = bool(tables) and rng.uniform() < 0.5
         if on_table:
             t = tables[int(rng.integers(0, len(tables)))]
