@@ -1,7 +1,7 @@
 """Path following: proportional heading control towards the next waypoint.
 
 The follower drives towards the first waypoint not yet reached (within
-``waypoint_tolerance``). Angular speed is ``heading_gain`` × heading error,
+``waypoint_tolerance``, or already passed along the path). Angular speed is ``heading_gain`` × heading error,
 limited to ``max_turn_rate``; with a heading error above
 ``rotate_in_place_deg`` it turns in place (a diff-drive base sweeping a wide arc
 near furniture leaves the cells the planner checked), otherwise it drives at
@@ -54,14 +54,23 @@ class PathFollower:
         """Waypoints not yet reached."""
         return self._path[self._index:]
 
+    def _passed(self, i: int, pose: Pose2D) -> bool:
+        """Waypoint ``i`` is done when within tolerance, or (not the last) when the robot is
+        already beyond it along the next leg — so it never turns back for a waypoint it
+        overshot or for the start cell it has left."""
+        x, y = self._path[i]
+        if math.hypot(x - pose.x, y - pose.y) <= self.tolerance:
+            return True
+        if i + 1 >= len(self._path):
+            return False
+        nx, ny = self._path[i + 1]
+        return (pose.x - x) * (nx - x) + (pose.y - y) * (ny - y) > 0.0
+
     def update(self, now: float, pose: Pose2D, clearance: float = math.inf) -> Command:
         """The command for this cycle at time ``now`` (the pose is the latest odometry)."""
         if self._halted:
             return stop("stop", self._halted)
-        while self._index < len(self._path):
-            x, y = self._path[self._index]
-            if math.hypot(x - pose.x, y - pose.y) > self.tolerance:
-                break
+        while self._index < len(self._path) and self._passed(self._index, pose):
             self._index += 1
         if self._index >= len(self._path):
             goal = self._path[-1]
