@@ -18,6 +18,14 @@ call, so a render and a physics step never overlap: on any number of cores
 the RTF is bounded by 1 / (physics per sim second + renders per sim second ×
 render time). On this class of machine physics and the 50 Hz loop cost well
 under 0.1 s per sim second, so the camera's resolution and rate decide it.
+
+Measured on the 2-core development machine (shared, load ≈ 2): render 85–88 ms
+at 640×480 and 22–25 ms at 320×240; RTF 1.9× at 640×480 @ 5 Hz (the bound is
+2.0×: 5 × 85 ms + 70 ms of physics per sim second), 5.3× at 320×240 @ 5 Hz,
+4.1× at 640×480 @ 2 Hz, 1.0× at 640×480 @ 10 Hz and 14× without a camera
+reader. So the 3× goal holds at 320×240 @ 5 Hz or 640×480 @ ≤ 3 Hz, not at
+640×480 @ 5 Hz on the tiny renderer, whose cost is mostly per pixel (an empty
+scene still costs ~50 ms at 640×480).
 """
 
 from __future__ import annotations

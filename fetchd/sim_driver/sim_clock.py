@@ -64,6 +64,7 @@ class SimClock(Clock):
         self._steps = 0
         self._cond = threading.Condition(threading.Lock())
         self._holds: list[float] = []
+        self._waiting: list[float] = []     # targets of passive waiters (woken when one is due)
         self._pacer: threading.Thread | None = None
         self._wall0: float | None = None
         self._sim0 = 0.0
@@ -105,7 +106,12 @@ class SimClock(Clock):
                 self._advance_to(t)
                 return self.now() >= t - _EPS
             with self._cond:
-                self._cond.wait(timeout=0.05)
+                self._waiting.append(t)
+                try:
+                    if self.now() < t - _EPS:
+                        self._cond.wait(timeout=0.05)
+                finally:
+                    self._waiting.remove(t)
             if self._steps != seen:
                 seen, last_change = self._steps, time.monotonic()
             elif time.monotonic() - last_change > wall_timeout:
@@ -153,8 +159,10 @@ class SimClock(Clock):
                     return
                 self._step_fn()
                 self._steps += 1
-            with self._cond:
-                self._cond.notify_all()
+            waiting = self._waiting
+            if waiting and self.now() >= min(waiting) - _EPS:
+                with self._cond:     # wake passive waiters only when one is due, not every step
+                    self._cond.notify_all()
             if self.pace_realtime:
                 self._pace()
 
