@@ -149,11 +149,16 @@ def write_obj(path: Path, verts: np.ndarray, faces: np.ndarray, uvs: np.ndarray 
 
 
 def plate(width: float, height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A textured rectangle in the y–z plane facing +x (for tags and faces), centred at the origin."""
+    """A textured rectangle in the y–z plane facing +x (for tags and faces), centred at the origin.
+
+    Seen from +x (looking along −x, z up) the viewer's right is +y, so u grows
+    with y and the picture reads the right way round (a mirrored AprilTag
+    would not decode).
+    """
     w, h = width / 2, height / 2
-    verts = np.array([[0.0, w, -h], [0.0, -w, -h], [0.0, -w, h], [0.0, w, h]])
+    verts = np.array([[0.0, -w, -h], [0.0, w, -h], [0.0, w, h], [0.0, -w, h]])
     uvs = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-    faces = np.array([[0, 2, 1], [0, 3, 2]])
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
     return verts, faces, uvs
 
 
