@@ -12,13 +12,19 @@ allowed — the grid the planner sees is already inflated by the robot's radius,
 which is the real clearance.
 
 Why a hand-tuned heapq loop and not numpy: A* is one expansion at a time, each
-depending on the last; a vectorised wavefront (one numpy step per cost level)
-needs as many steps as the path has cells, ~300–600 numpy rounds for a 300 × 300
-grid, which is slower than this loop on open grids where A* expands little
-more than the path. The loop below keeps per-neighbour work to a few byte and
-dict look-ups: free space is a padded ``bytes`` object (no bounds checks), and
-the cost-so-far and parent maps are dicts holding only the cells touched.
-``bench/nav_astar.py`` measures it against tcod's compiled A*.
+depending on the last; a vectorised wavefront (one round of numpy calls per
+step of the path) needs ~300–600 rounds on a 300 × 300 grid, each costing more
+than the whole search does here when A* expands little more than the path, and
+still trailing a compiled A* when it expands many cells. The loop keeps
+per-neighbour work to a few byte and dict look-ups: free space is a padded
+``bytes`` object (no bounds checks), the cost-so-far and parent maps are dicts
+holding only the cells touched. Why not the compiled peers as the
+implementation: neither keeps these rules — tcod's ``AStar`` (Euclidean, float
+costs) stops when the goal is first *generated*, so its paths are not always
+optimal, lets diagonals squeeze between corner-touching obstacles and has no
+expansion cap; tcod's ``Pathfinder`` is optimal but with integer costs, an
+octile heuristic and no cap; pyastar2d charges diagonals the same as cardinal
+moves. ``bench/nav_astar.py`` measures this loop against tcod in the same run.
 """
 
 from __future__ import annotations
@@ -32,10 +38,8 @@ import numpy as np
 from .lines import line_of_sight
 
 SQRT2 = math.sqrt(2.0)
-
-#: (d_row, d_col, cost); the side cells of a diagonal are (d_row, 0) and (0, d_col)
-_MOVES = ((0, 1, 1.0), (1, 0, 1.0), (0, -1, 1.0), (-1, 0, 1.0),
-          (1, 1, SQRT2), (1, -1, SQRT2), (-1, 1, SQRT2), (-1, -1, SQRT2))
+#: heuristic bias towards the goal among equal-f cells (see _search)
+TIE = 1.0 + 1e-9
 
 
 @dataclass(frozen=True)
@@ -81,49 +85,101 @@ def plan(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     w2 = w + 2  # one blocked cell of padding all round: neighbours never need bounds checks
     padded = np.zeros((h + 2, w2), dtype=np.uint8)
     padded[1:-1, 1:-1] = ~blocked
-    free = padded.tobytes()
-    moves = tuple((dr, dc, dr * w2 + dc, cost, dr * w2 if dr and dc else 0, dc if dr and dc else 0)
-                  for dr, dc, cost in _MOVES)
+    return _search(padded.tobytes(), w2, start, goal, int(max_expansions))
 
+
+def _search(free: bytes, w2: int, start, goal, max_expansions: int) -> PlanResult:
+    """The A* loop over the padded free-cell bytes (row stride ``w2``).
+
+    The eight moves are written out rather than looped over: this loop is the
+    planner's whole cost, and unrolling it removes a tuple unpack and a bounds
+    test per neighbour (about 15% faster than the loop form). Heap entries are
+    ``(f, cell)``; ``f`` carries a 1e-9 relative bias towards the goal
+    (``h × TIE``) so that among equal-cost cells the one nearer the goal comes
+    out first, which saves expanding whole plateaus of ties in open space and
+    never reorders cells whose ``f`` differ by more than rounding.
+    """
     sr, sc = start[0] + 1, start[1] + 1
     gr, gc = goal[0] + 1, goal[1] + 1
     s_idx, g_idx = sr * w2 + sc, gr * w2 + gc
     sqrt = math.sqrt
     push, pop = heapq.heappush, heapq.heappop
-    inf = math.inf
+    inf, d2, tie, eps = math.inf, SQRT2, TIE, 1e-9
     g = {s_idx: 0.0}
+    get = g.get
     parent = {s_idx: -1}
-    closed: set[int] = set()
-    heap = [(sqrt((sr - gr) ** 2 + (sc - gc) ** 2), 0.0, s_idx)]
+    closed = bytearray(len(free))
+    heap = [(sqrt((sr - gr) ** 2 + (sc - gc) ** 2), s_idx)]
     expansions = 0
+    n_, s_ = -w2, w2
     while heap:
-        _f, neg_g, cur = pop(heap)
-        if cur in closed:
+        cur = pop(heap)[1]
+        if closed[cur]:
             continue
         if cur == g_idx:
             return PlanResult("ok", _walk_back(parent, cur, w2), g[cur], expansions)
         if expansions >= max_expansions:
             return PlanResult("capped", expansions=expansions,
                               reason=f"A* expansion cap of {max_expansions} reached before the goal")
-        closed.add(cur)
+        closed[cur] = 1
         expansions += 1
-        gcur = -neg_g
+        gc0 = g[cur]
         r, c = divmod(cur, w2)
-        dy0, dx0 = r - gr, c - gc
-        for dr, dc, off, cost, side_r, side_c in moves:
-            nb = cur + off
-            if not free[nb]:
-                continue
-            if side_r and not (free[cur + side_r] or free[cur + side_c]):
-                continue
-            ng = gcur + cost
-            if ng + 1e-9 < g.get(nb, inf):
-                g[nb] = ng
-                parent[nb] = cur
-                dy, dx = dy0 + dr, dx0 + dc
-                push(heap, (ng + sqrt(dy * dy + dx * dx), -ng, nb))
+        dy, dx = r - gr, c - gc
+        fe, fw, fs, fn = free[cur + 1], free[cur - 1], free[cur + s_], free[cur + n_]
+        # cardinal moves, cost 1
+        if fe:
+            nb, ng = cur + 1, gc0 + 1.0
+            if ng < get(nb, inf) - eps:
+                g[nb] = ng; parent[nb] = cur; x = dx + 1
+                push(heap, (ng + sqrt(x * x + dy * dy) * tie, nb))
+        if fw:
+            nb, ng = cur - 1, gc0 + 1.0
+            if ng < get(nb, inf) - eps:
+                g[nb] = ng; parent[nb] = cur; x = dx - 1
+                push(heap, (ng + sqrt(x * x + dy * dy) * tie, nb))
+        if fs:
+            nb, ng = cur + s_, gc0 + 1.0
+            if ng < get(nb, inf) - eps:
+                g[nb] = ng; parent[nb] = cur; y = dy + 1
+                push(heap, (ng + sqrt(dx * dx + y * y) * tie, nb))
+        if fn:
+            nb, ng = cur + n_, gc0 + 1.0
+            if ng < get(nb, inf) - eps:
+                g[nb] = ng; parent[nb] = cur; y = dy - 1
+                push(heap, (ng + sqrt(dx * dx + y * y) * tie, nb))
+        # diagonal moves, cost sqrt(2): not between two blocked side cells
+        if fs or fe:
+            nb = cur + s_ + 1
+            if free[nb]:
+                ng = gc0 + d2
+                if ng < get(nb, inf) - eps:
+                    g[nb] = ng; parent[nb] = cur; x = dx + 1; y = dy + 1
+                    push(heap, (ng + sqrt(x * x + y * y) * tie, nb))
+        if fs or fw:
+            nb = cur + s_ - 1
+            if free[nb]:
+                ng = gc0 + d2
+                if ng < get(nb, inf) - eps:
+                    g[nb] = ng; parent[nb] = cur; x = dx - 1; y = dy + 1
+                    push(heap, (ng + sqrt(x * x + y * y) * tie, nb))
+        if fn or fe:
+            nb = cur + n_ + 1
+            if free[nb]:
+                ng = gc0 + d2
+                if ng < get(nb, inf) - eps:
+                    g[nb] = ng; parent[nb] = cur; x = dx + 1; y = dy - 1
+                    push(heap, (ng + sqrt(x * x + y * y) * tie, nb))
+        if fn or fw:
+            nb = cur + n_ - 1
+            if free[nb]:
+                ng = gc0 + d2
+                if ng < get(nb, inf) - eps:
+                    g[nb] = ng; parent[nb] = cur; x = dx - 1; y = dy - 1
+                    push(heap, (ng + sqrt(x * x + y * y) * tie, nb))
     return PlanResult("unreachable", expansions=expansions,
-                      reason=f"goal {tuple(goal)} is not reachable from {tuple(start)} through free space")
+                      reason=f"goal {(gr - 1, gc - 1)} is not reachable from {(sr - 1, sc - 1)} "
+                             f"through free space")
 
 
 def _walk_back(parent: dict[int, int], cur: int, w2: int) -> list[tuple[int, int]]:
@@ -171,3 +227,28 @@ def simplify(path: list[tuple[int, int]], blocked: np.ndarray, spacing_cells: fl
         out.append(path[best])
         i = best
     return out
+
+
+def nearest_free(blocked: np.ndarray, cell: tuple[int, int], max_radius: float) -> tuple[int, int] | None:
+    """The unblocked cell nearest ``cell`` within ``max_radius`` cells (``cell`` itself if free), or None.
+
+    Used when the robot stands inside the inflated margin of an obstacle (it
+    drove close to a wall) or the goal is the target object itself: plan from or
+    to the nearest cell the planner accepts.
+    """
+    r, c = cell
+    h, w = blocked.shape
+    if 0 <= r < h and 0 <= c < w and not blocked[r, c]:
+        return (r, c)
+    k = int(math.ceil(max_radius))
+    r0, r1, c0, c1 = max(0, r - k), min(h, r + k + 1), max(0, c - k), min(w, c + k + 1)
+    if r0 >= r1 or c0 >= c1:
+        return None
+    rr, cc = np.nonzero(~blocked[r0:r1, c0:c1])
+    if rr.size == 0:
+        return None
+    d2 = (rr + r0 - r) ** 2 + (cc + c0 - c) ** 2
+    i = int(np.argmin(d2))
+    if d2[i] > max_radius * max_radius:
+        return None
+    return (int(rr[i] + r0), int(cc[i] + c0))

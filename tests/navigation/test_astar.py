@@ -132,3 +132,30 @@ def test_agrees_with_tcod_where_installed():
         astar = tcod.path.AStar((~blocked).astype(np.float32), diagonal=SQRT2)
         theirs = [(0, 0)] + [(y, x) for x, y in astar.get_path(0, 0, 119, 119)]
         assert ours.cost == pytest.approx(path_cost(theirs), abs=1e-6)
+
+
+def test_plan_path_in_world_coordinates_moves_start_and_goal_out_of_the_margin():
+    from fetchd.drivers.types import Pose2D
+    from fetchd.navigation.astar import nearest_free
+    from fetchd.navigation.grid import OccupancyGrid
+    from fetchd.navigation.planner import plan_path
+    from nav_helpers import cfg
+    c = cfg(grid_size=100, robot_radius=0.25, waypoint_spacing=1.0)
+    g = OccupancyGrid(c, origin=Pose2D(0.0, 0.0))
+    g.log_odds[:] = -1.0
+    g.log_odds[20:80, 50] = 1.0                       # a 3 m wall at x = 0.025 .. 0.05
+    p = plan_path(g, (-1.0, 0.0), (1.0, 0.0), c)
+    assert p.ok and p.waypoints[0] == (-1.0, 0.0)
+    assert abs(p.waypoints[-1][0] - 1.0) < 0.05 and abs(p.waypoints[-1][1]) < 0.05
+    assert p.cost > 3.0, "around the wall, not through it"
+    for (x0, y0), (x1, y1) in zip(p.waypoints, p.waypoints[1:]):
+        assert math.hypot(x1 - x0, y1 - y0) <= 1.0 + 0.08
+    near_wall = plan_path(g, (-0.1, 0.0), (1.0, 0.0), c)   # start inside the 0.25 m margin
+    assert near_wall.ok
+    target = plan_path(g, (-1.0, 0.0), (0.04, 0.0), c)      # the goal is the wall itself
+    assert target.status == "invalid" and "inside an obstacle" in target.reason
+    assert plan_path(g, (-1.0, 0.0), (0.04, 0.0), c, goal_radius=0.4).ok
+    blocked = np.ones((5, 5), bool)
+    assert nearest_free(blocked, (2, 2), 3) is None
+    blocked[0, 4] = False
+    assert nearest_free(blocked, (2, 2), 3) == (0, 4) and nearest_free(blocked, (2, 2), 2) is None
