@@ -199,6 +199,8 @@ class SimCamera(SimDevice, Camera):
             while len(self._masks) > SEGMENTATION_KEEP:
                 self._masks.popitem(last=False)
         pose = rm.camera_in_base(float(pan), float(tilt))
+        for array in (color, depth, pose):    # frames are shared between threads: read-only
+            array.setflags(write=False)
         return RGBDFrame(color, depth, intr, pose, stamp, self._seq)
 
     def _apply_depth_faults(self, depth: np.ndarray) -> np.ndarray:
