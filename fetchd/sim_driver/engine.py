@@ -19,6 +19,7 @@ import math
 import shutil
 import tempfile
 import threading
+import weakref
 from pathlib import Path
 from typing import Callable
 
@@ -48,6 +49,8 @@ class Simulation:
         self._post: list[Callable[[float], None]] = []
         self.rng = np.random.Generator(np.random.PCG64(params.seed + 7919))
         self.asset_dir = Path(tempfile.mkdtemp(prefix="fetchd-sim-"))
+        # delete the generated assets even if nobody calls close() (a script that just exits)
+        self._cleanup = weakref.finalize(self, shutil.rmtree, str(self.asset_dir), True)
         self.closed = False
         mode = p.GUI if params.gui else p.DIRECT
         with self.lock:
@@ -189,7 +192,7 @@ class Simulation:
                 p.disconnect(physicsClientId=self.cid)
             except Exception:  # already gone (e.g. the GUI window was closed)
                 log.debug("sim: pybullet client %s already disconnected", self.cid)
-        shutil.rmtree(self.asset_dir, ignore_errors=True)
+        self._cleanup()
 
 
 def _joint_limit_force(joint: str):
