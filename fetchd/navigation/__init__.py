@@ -16,10 +16,28 @@ Modules, each named for what it holds:
 * ``raycast``     — depth frame → world-space rays and the rules that classify them
 * ``grid``        — the log-odds occupancy grid with the two-viewpoint certainty rule
 * ``astar``       — 8-connected A* with an expansion cap, and path simplification
+* ``planner``     — A* in world coordinates on the inflated grid (what the navigator calls)
 * ``frontiers``   — frontier clusters, their filters, ranking and blacklist
 * ``reactive``    — the forward-corridor depth check
+* ``commands``    — the ``Command`` values every controller returns
+* ``sighting``    — a target sighting as the controllers consume it
 * ``follower``    — proportional heading control along a waypoint path
 * ``approach``    — the mapped-mode approach rules (standoff, drift re-centring)
 * ``vision``      — the vision-only mode as a state machine
 * ``map_image``   — the grid drawn as a picture
+* ``synthetic``   — analytic depth frames of box worlds (tests and benchmarks)
+
+One cycle of a mapped-mode navigator thread, in outline::
+
+    frame = camera.read(timeout)                        # never on the control loop's thread
+    grid.integrate(frame, pose_buffer.at(frame.stamp))  # the pose at capture, not the latest
+    if need_goal:
+        report = frontiers_of(grid, odom.pose, cfg, blacklist=bl, sighting=last_sighting)
+        plan = plan_path(grid, (odom.pose.x, odom.pose.y), report.best.goal, cfg)
+        follower.set_path(plan.waypoints) if plan.ok else bl.add(report.best.goal, now, plan.reason)
+    cmd = follower.update(now, odom.pose, forward_clearance(frame, cfg).distance)
+    if cmd.kind == "drive":
+        robot.drive(cmd.linear, cmd.angular, cmd.duration, source="nav")
+    else:
+        robot.stop()                                    # and replan / report, as cmd.kind says
 """

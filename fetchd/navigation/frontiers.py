@@ -235,3 +235,11 @@ class FrontierBlacklist:
 
     def to_list(self) -> list[dict]:
         return [dict(e) for e in self.entries]
+
+
+def frontiers_of(grid, pose, cfg: Mapping, *, blacklist: FrontierBlacklist | None = None,
+                 sighting: tuple[float, float] | None = None) -> FrontierReport:
+    """:func:`find_frontiers` on an :class:`~fetchd.navigation.grid.OccupancyGrid` seen from ``pose``."""
+    snap = grid.snapshot()
+    return find_frontiers(snap.free(), snap.unknown(), snap.occupied(), grid.world_to_cell(pose.x, pose.y),
+                          cfg, cell_to_world=grid.cell_to_world, blacklist=blacklist, sighting=sighting)

@@ -128,3 +128,12 @@ def test_progress_restarts_the_timer():
     bl.pursue((0.0, 5.0), now=60.0, distance=5.0)
     bl.release()
     assert not bl.update(1000.0, 5.0), "a released pursuit never times out"
+
+
+def test_frontiers_of_a_grid_from_a_pose():
+    from fetchd.drivers.types import Pose2D
+    from fetchd.navigation.frontiers import frontiers_of
+    g, c = corridor()
+    x, y = g.cell_to_world(50, 40)
+    rep = frontiers_of(g, Pose2D(x, y, 0.0), c)
+    assert goals_cols(rep) == [10, 90]

@@ -14,7 +14,7 @@ from fetchd.navigation.grid import OccupancyGrid
 from fetchd.navigation.lines import bresenham, draw_segments
 from fetchd.navigation.synthetic import Box, Scene, camera_pose
 
-from nav_helpers import CAM, cfg, frame, load_bench, wall_x
+from nav_helpers import cfg, frame, load_bench, wall_x
 
 
 def occupied_xy(grid):
