@@ -1,5 +1,7 @@
 """Localisation with injected camera latency and misregistration, and the target tracker.
 
+Synthetic part:
+
 The scene is synthetic and exact: a robot turning on the spot at 1.5 rad/s
 with odometry at 50 Hz, a camera on a mast looking forward, one object (a
 camera-facing patch 12 cm across) 3 m away in front of a wall at 6 m. The
@@ -7,6 +9,10 @@ frame is captured 200 ms before the newest odometry sample, as a lagging
 camera delivers it. The naive approach (newest pose, depth taken as
 registered) misplaces the object by a turn of 0.3 rad at 3 m, ~0.9 m; the
 buffered one must stay within BOUND.
+
+Simulator part (skipped without pybullet): the same comparison on rendered
+frames with the sim's own fault knobs, ``camera_latency_ms`` and
+``misregistration_px``, boxes from the sim's ground-truth segmentation.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import pytest
 from fetchd.drivers.types import Intrinsics, Odometry, Pose2D, RGBDFrame
 from fetchd.perception import geometry as g
 from fetchd.perception.localise import (LocalisationError, TargetTracker, localise_box,
-                                        localise_detection)
+                                        localise_detection, register_frame)
 from fetchd.perception.pose_buffer import PoseBuffer
 from fetchd.perception.results import Detection
 
@@ -163,3 +169,93 @@ def test_tracker_counts_a_frame_once_and_keeps_failures():
     later = RGBDFrame(frame.color, frame.depth, INTR, CAMERA_POSE, frame.stamp, seq=2)
     [t2] = tr.observe(later, [det], buf)          # same stamp: not a second frame
     assert not t2.confirmed
+
+
+# ---------------------------------------------------------------- in the simulator
+
+SIM_BOUND = 0.05          # m, in the world plane: the visible surface is ~3 cm before the centre
+SIM_NAIVE_AT_LEAST = 0.2  # m: 0.2 s at 1 rad/s turns a point 1.4 m away by ~0.28 m
+SIM_SHIFT = 10            # px of depth misregistration at 320 px wide
+
+
+def test_in_the_simulator_with_latency_and_misregistration_injected():
+    """Turning at 1 rad/s past a bottle 1.4 m away, frames 200 ms late and depth 10 px off.
+
+    A reader thread blocks in ``camera.read`` as the daemon's perception worker
+    does, while this thread paces the sim at 50 Hz and records odometry; each
+    frame is localised as it arrives, against the ground-truth bottle centre in
+    the odometry frame.
+    """
+    pytest.importorskip("pybullet", reason="the simulator needs pybullet (pip install 'fetchd[sim]')")
+    import threading
+
+    from fetchd.errors import DriverError
+    from fetchd.sim_driver.base import SimBase
+    from fetchd.sim_driver.camera import SimCamera
+    from fetchd.sim_driver.engine import Simulation
+    from fetchd.sim_driver.groundtruth_detector import SimGroundTruthDetector
+    from fetchd.sim_driver.head import SimHead
+    from fetchd.sim_driver.params import SimParams
+    from fetchd.sim_driver.truth import GroundTruth
+    from fetchd.sim_driver.world_spec import ObjectSpec, WorldSpec, walls
+
+    size = 6.0
+    spec = WorldSpec("lab", 0, (size, size), ((0.0, 0.0, size, size),), (), (walls((size, size), []),),
+                     (ObjectSpec("bottle_1", "bottle", 4.3, 3.5, 0.0, 0.0),), (), (), (3.0, 3.0, 0.0))
+    params = SimParams.with_overrides(camera_width=320, camera_height=240, camera_rate_hz=10.0,
+                                      camera_latency_ms=200.0, misregistration_px=SIM_SHIFT)
+    sim = Simulation(params, spec)
+    clock = sim.clock
+    base, cam, head = SimBase(sim, clock), SimCamera(sim, clock), SimHead(sim, clock)
+    stop = threading.Event()
+    frames: list[RGBDFrame] = []
+
+    def reader():
+        while not stop.is_set():
+            try:
+                frames.append(cam.read(0.5))
+            except DriverError:      # a timeout while the main thread finishes
+                continue
+
+    try:
+        for dev in (base, cam, head):
+            dev.open()
+        boxes = SimGroundTruthDetector(cam)
+        truth = GroundTruth(sim)
+        head.set_target(0.0, -0.3, clock.now() + 2.0)
+        clock.sleep_until(clock.now() + 1.0)
+        bottle = g.transform_points(g.invert_transform(truth.robot_world()), truth.object_center("bottle_1"))
+        buf = PoseBuffer()
+        buf.add(base.odometry())
+        th = threading.Thread(target=reader, daemon=True)
+        th.start()
+        errors = []
+        seen, end = 0, clock.now() + 1.2
+        while clock.now() < end:
+            base.set_velocity(0.0, 1.0, clock.now() + 0.5)
+            clock.sleep_until(clock.now() + 0.02)
+            buf.add(base.odometry())
+            for frame in frames[seen:]:
+                seen += 1
+                dets = [d for d in boxes.source(frame) if d.class_name == "bottle"]
+                if not dets:
+                    continue
+                reg = g.DepthRegistration(g.shifted_depth_intrinsics(frame.intrinsics, SIM_SHIFT))
+                good = localise_detection(register_frame(frame, reg), dets[0], buf)
+                # naive: the newest pose when the frame arrives (taken at the delivery time
+                # itself, so thread timing cannot change the figure), depth as delivered
+                naive = localise_detection(frame, dets[0], buf.pose_at(frame.stamp + 0.2))
+                errors.append([float(np.linalg.norm(np.array(loc.world)[:2] - bottle[:2]))
+                               for loc in (good, naive)])
+        stop.set()
+        base.stop()
+        while th.is_alive():                 # keep time moving until the reader's read returns
+            clock.sleep_until(clock.now() + 0.05)
+            th.join(timeout=0.001)
+    finally:
+        stop.set()
+        sim.close()
+    errs = np.array(errors)
+    assert len(errs) >= 4, f"the bottle was localised in only {len(errs)} frames"
+    assert errs[:, 0].max() < SIM_BOUND, errs
+    assert errs[:, 1].min() > SIM_NAIVE_AT_LEAST, errs
