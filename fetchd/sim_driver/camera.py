@@ -115,6 +115,8 @@ class SimCamera(SimDevice, Camera):
         self._masks: collections.OrderedDict[int, np.ndarray] = collections.OrderedDict()
         self.frames_rendered = 0
         self.frames_dropped = 0
+        self._paced = False
+        self._pending_hold: float | None = None
 
     @property
     def intrinsics(self) -> Intrinsics:
@@ -125,7 +127,25 @@ class SimCamera(SimDevice, Camera):
         self._next_k = max(self._next_k, math.ceil(self.clock.now() / self._period - 1e-9))
 
     def close(self) -> None:
+        self.pace_to_reader(False)
         self._close_common()
+
+    def pace_to_reader(self, enable: bool) -> bool:
+        """Hold sim time at the next frame time until ``read`` takes it (see Camera.pace_to_reader)."""
+        self._paced = bool(enable)
+        if not self._paced and self._pending_hold is not None:
+            self.clock.release_hold(self._pending_hold)
+            self._pending_hold = None
+        return True
+
+    def _advance_pending(self, t: float) -> None:
+        """Frame time ``t`` has been served (captured or dropped): hold the one after it instead."""
+        if self._pending_hold is not None:
+            self.clock.release_hold(self._pending_hold)
+            self._pending_hold = None
+        if self._paced:
+            self._pending_hold = t + self._period
+            self.clock.add_hold(self._pending_hold)
 
     # -- reading -------------------------------------------------------------------------
     def read(self, timeout: float) -> RGBDFrame:
@@ -153,6 +173,7 @@ class SimCamera(SimDevice, Camera):
                 if self._drop():
                     if not self.clock.wait_until(capture_at):
                         raise DriverTimeout("sim camera: the sim clock stopped advancing")
+                    self._advance_pending(capture_at)
                     continue
                 frame = self._capture_at(capture_at)
                 self._queue.append((frame.stamp + self._latency, frame))
@@ -169,7 +190,9 @@ class SimCamera(SimDevice, Camera):
         try:
             if not self.clock.wait_until(t):
                 raise DriverTimeout("sim camera: the sim clock stopped advancing")
-            return self._render()
+            frame = self._render()
+            self._advance_pending(t)
+            return frame
         finally:
             self.clock.release_hold(t)
 

@@ -144,6 +144,7 @@ class WorldBuilder:
         if o.cls == "cup":
             uid = p.loadURDF("objects/mug.urdf", pos, _quat(o.yaw), globalScaling=MUG_SCALE, physicsClientId=cid)
             p.changeVisualShape(uid, -1, rgbaColor=MUG_RGBA, physicsClientId=cid)
+
         else:
             path = str(self._meshes[o.cls])
             skin = OBJECT_TEXTURES.get(o.cls)
@@ -155,6 +156,8 @@ class WorldBuilder:
             if skin:
                 tex = self._texture(f"skin_{o.cls}", skin)
                 p.changeVisualShape(uid, -1, textureUniqueId=tex, physicsClientId=cid)
+        # setting the mass makes pybullet recompute the inertia from the collision shape, which
+        # also replaces the unit inertia mug.urdf declares
         p.changeDynamics(uid, -1, mass=mass, lateralFriction=friction, spinningFriction=0.002,
                          rollingFriction=0.0005, physicsClientId=cid)
         return uid
