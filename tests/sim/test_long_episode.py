@@ -1,5 +1,8 @@
 """A long lockstep episode: the real ControlLoop paces the sim while a reader thread takes frames.
 
+The loop is stepped on the test's thread (no wall-clock waiting anywhere); the
+camera is read on another, as perception reads it in the daemon.
+
 Marked slow: a minute of sim time with the camera at 5 Hz in a random home.
 """
 
@@ -43,18 +46,15 @@ def test_a_minute_of_driving_with_the_camera_in_lockstep():
 
     loop = ControlLoop(clock, 50.0, tick)
     worker = threading.Thread(target=reader)
-    loop.start()
     worker.start()
     try:
-        loop.first_tick.wait(10.0)
-        while clock.now() < 60.0 and loop.running:
-            loop._stop.wait(0.05)           # wall-clock poll of a lockstep run; no sim time passes here
+        while clock.now() < 60.0:
+            loop.step()                      # this thread paces: each step's sleep steps physics
     finally:
         done.set()
-        loop.stop(timeout=10.0)
-        clock.release_pacer()
-        worker.join(timeout=10.0)
-    assert loop.error is None and not errors, (loop.error, errors)
+        clock.release_pacer()                # the reader finishes its last frame by itself
+        worker.join(timeout=30.0)
+    assert not worker.is_alive() and not errors, errors
     assert loop.stats.overruns == 0
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
     assert len(stamps) >= 5 * 59 and all(g == pytest.approx(0.2, abs=clock.dt + 1e-9) for g in gaps)
