@@ -32,6 +32,7 @@ in frame b to frame a. Depth is z along the optical axis, not range.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -225,6 +226,15 @@ def shifted_depth_intrinsics(color: Intrinsics, shift_px: float) -> Intrinsics:
     return Intrinsics(color.width, color.height, color.fx, color.fy, color.cx + shift_px, color.cy)
 
 
+@functools.lru_cache(maxsize=8)
+def _rays(intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel (u − cx)/fx and (v − cy)/fy of an image (x, y of the ray at z = 1), read-only."""
+    u = ((np.arange(intr.width, dtype=np.float64) - intr.cx) / intr.fx).astype(np.float32)
+    v = ((np.arange(intr.height, dtype=np.float64) - intr.cy) / intr.fy).astype(np.float32)
+    rx, ry = np.broadcast_to(u, (intr.height, intr.width)), np.broadcast_to(v[:, None], (intr.height, intr.width))
+    return rx, ry
+
+
 def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrinsics,
                    color_from_depth: np.ndarray | None = None) -> np.ndarray:
     """Reproject a depth image into the colour camera's pixel grid (H×W float32, NaN = unknown).
@@ -243,22 +253,29 @@ def register_depth(depth: np.ndarray, depth_intr: Intrinsics, color_intr: Intrin
     if depth.shape != (depth_intr.height, depth_intr.width):
         raise ValueError(f"depth is {depth.shape}, depth intrinsics say "
                          f"{depth_intr.height}x{depth_intr.width}")
-    valid = np.isfinite(depth) & (depth > 0)
-    v, u = np.nonzero(valid)
-    pts = backproject(u, v, depth[valid], depth_intr)
-    if color_from_depth is not None:
-        pts = transform_points(color_from_depth, pts)
-    uc, vc, zc = project(pts, color_intr)
-    w, h = color_intr.width, color_intr.height
+    # whole-image float32 arithmetic on cached per-pixel rays: no gathers, no (N×3) matmuls;
+    # float32 keeps pixel positions to ~1e-4 px, far inside the rounding to a pixel
+    rx, ry = _rays(depth_intr)
     with np.errstate(invalid="ignore"):
-        ui = np.rint(uc)
-        vi = np.rint(vc)
-        keep = (zc > 0) & (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)
+        z = np.where(depth > 0, depth, np.nan).astype(np.float32, copy=False)
+    x = rx * z
+    y = ry * z
+    if color_from_depth is not None:
+        t = np.asarray(color_from_depth, dtype=np.float32)
+        x, y, z = (t[0, 0] * x + t[0, 1] * y + t[0, 2] * z + t[0, 3],
+                   t[1, 0] * x + t[1, 1] * y + t[1, 2] * z + t[1, 3],
+                   t[2, 0] * x + t[2, 1] * y + t[2, 2] * z + t[2, 3])
+    w, h = color_intr.width, color_intr.height
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / z
+        ui = np.rint(x * inv * np.float32(color_intr.fx) + np.float32(color_intr.cx))
+        vi = np.rint(y * inv * np.float32(color_intr.fy) + np.float32(color_intr.cy))
+        keep = (z > 0) & (ui >= 0) & (ui < w) & (vi >= 0) & (vi < h)   # False for NaN
     flat = vi[keep].astype(np.int64) * w + ui[keep].astype(np.int64)
-    zbuf = np.full(h * w, np.inf)
-    np.minimum.at(zbuf, flat, zc[keep])
+    zbuf = np.full(h * w, np.inf, dtype=np.float32)   # same dtype as z: ufunc.at's fast path
+    np.minimum.at(zbuf, flat, z[keep])
     zbuf[np.isinf(zbuf)] = np.nan
-    return zbuf.reshape(h, w).astype(np.float32)
+    return zbuf.reshape(h, w)
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,6 @@ frames with the sim's own fault knobs, ``camera_latency_ms`` and
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
