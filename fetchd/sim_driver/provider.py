@@ -47,7 +47,13 @@ class SimProvider(DriverProvider):
         """The simulation, built on first use."""
         with self._lock:
             if self._sim is None:
-                self._sim = Simulation(self.params)
+                try:
+                    self._sim = Simulation(self.params)
+                except ModuleNotFoundError as exc:   # the face photos' packages (the sim extra)
+                    raise DriverUnavailable(
+                        f"driver 'sim' cannot build its world: {exc}. Install the extra with: "
+                        f"pip install 'fetchd[sim]'") from exc
+                log.info("sim driver: %s", self.describe())
             return self._sim
 
     @property
@@ -83,6 +89,13 @@ class SimProvider(DriverProvider):
         if camera is None:
             raise DriverUnavailable("sim_groundtruth needs the sim camera: set drivers.camera to 'sim'")
         return SimGroundTruthDetector(camera).source
+
+    def describe(self) -> dict:
+        """What ``status`` and the logs say about the simulation (world, rates, faults in force)."""
+        prm = self.params
+        return {"world": prm.world, "seed": prm.seed, "physics_hz": prm.physics_hz,
+                "camera": f"{prm.camera_width}x{prm.camera_height} @ {prm.camera_rate_hz:g} Hz",
+                "realtime": prm.realtime, "gui": prm.gui, "faults": prm.faults_active}
 
     def rpc_methods(self) -> dict[str, Callable[[dict], Any]]:
         return {"sim_truth": self._sim_truth}

@@ -59,3 +59,23 @@ def test_truth_is_json_serialisable():
 def test_bad_sim_config_values_are_refused_naming_the_key(key, value, expect):
     with pytest.raises(ConfigError, match=rf"sim\.{key} = .*{expect}"):
         config.merge(config.defaults(), {"sim": {key: value}})
+
+
+def test_a_missing_photo_package_names_the_sim_extra(monkeypatch):
+    from fetchd.sim_driver import textures
+    monkeypatch.setattr(textures, "_package_file", lambda package, *parts: None)
+    textures._photo.cache_clear()
+    p = provider()
+    try:
+        with pytest.raises(DriverUnavailable, match=r"fetchd\[sim\]"):
+            p.clock()
+    finally:
+        p.close()
+        monkeypatch.undo()
+        textures._photo.cache_clear()
+
+
+def test_describe_reports_world_and_active_faults():
+    p = provider(wheel_slip=0.1, camera_latency_ms=50.0)
+    assert p.describe()["faults"] == ["camera_latency_ms", "wheel_slip"]
+    assert p.describe()["world"] == "home-1"
