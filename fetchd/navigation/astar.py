@@ -40,6 +40,12 @@ from .lines import line_of_sight
 SQRT2 = math.sqrt(2.0)
 #: heuristic bias towards the goal among equal-f cells (see _search)
 TIE = 1.0 + 1e-9
+#: hand a search over to the batched form after this many expansions ...
+WAVE_AFTER = 2000
+#: ... if its open list is at least this long (a wide front, where batches pay off)
+WAVE_MIN_OPEN = 150
+#: width of the f band expanded per batch, in cells of cost
+WAVE_BAND = 1.5
 
 
 @dataclass(frozen=True)
@@ -85,10 +91,10 @@ def plan(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
     w2 = w + 2  # one blocked cell of padding all round: neighbours never need bounds checks
     padded = np.zeros((h + 2, w2), dtype=np.uint8)
     padded[1:-1, 1:-1] = ~blocked
-    return _search(padded.tobytes(), w2, start, goal, int(max_expansions))
+    return _search(padded.tobytes(), w2, start, goal, int(max_expansions), WAVE_AFTER)
 
 
-def _search(free: bytes, w2: int, start, goal, max_expansions: int) -> PlanResult:
+def _search(free: bytes, w2: int, start, goal, max_expansions: int, switch_after: int) -> PlanResult:
     """The A* loop over the padded free-cell bytes (row stride ``w2``).
 
     The eight moves are written out rather than looped over: this loop is the
@@ -98,6 +104,10 @@ def _search(free: bytes, w2: int, start, goal, max_expansions: int) -> PlanResul
     (``h × TIE``) so that among equal-cost cells the one nearer the goal comes
     out first, which saves expanding whole plateaus of ties in open space and
     never reorders cells whose ``f`` differ by more than rounding.
+
+    After ``switch_after`` expansions with a wide open list (the search is
+    flooding an open or cluttered area rather than threading a corridor) the
+    search continues in :func:`_wave`, from exactly this state.
     """
     sr, sc = start[0] + 1, start[1] + 1
     gr, gc = goal[0] + 1, goal[1] + 1
@@ -113,7 +123,8 @@ def _search(free: bytes, w2: int, start, goal, max_expansions: int) -> PlanResul
     expansions = 0
     n_, s_ = -w2, w2
     while heap:
-        cur = pop(heap)[1]
+        entry = pop(heap)
+        cur = entry[1]
         if closed[cur]:
             continue
         if cur == g_idx:
@@ -121,6 +132,9 @@ def _search(free: bytes, w2: int, start, goal, max_expansions: int) -> PlanResul
         if expansions >= max_expansions:
             return PlanResult("capped", expansions=expansions,
                               reason=f"A* expansion cap of {max_expansions} reached before the goal")
+        if expansions == switch_after and len(heap) >= WAVE_MIN_OPEN:
+            heap.append(entry)                  # not expanded yet: it stays open
+            return _wave(free, w2, g_idx, g, parent, closed, heap, expansions, max_expansions)
         closed[cur] = 1
         expansions += 1
         gc0 = g[cur]
@@ -180,6 +194,106 @@ def _search(free: bytes, w2: int, start, goal, max_expansions: int) -> PlanResul
     return PlanResult("unreachable", expansions=expansions,
                       reason=f"goal {(gr - 1, gc - 1)} is not reachable from {(sr - 1, sc - 1)} "
                              f"through free space")
+
+
+def _wave(free_bytes: bytes, w2: int, g_idx: int, g: dict, parent: dict, closed: bytearray,
+          heap: list, expansions: int, max_expansions: int) -> PlanResult:
+    """Finish a search in batches: every open cell in the lowest band of ``f`` at once.
+
+    A search that floods a wide area spends its time on thousands of single
+    expansions; here each round expands a whole band of ``WAVE_BAND`` in ``f``
+    (open cells are kept in buckets by ``floor(f / WAVE_BAND)``) with a dozen
+    numpy calls. Cells of one band can still improve one another, so this is
+    label-correcting A*: a cell whose cost drops re-enters the open set, and the
+    search ends when the goal's cost is no more than the lower edge of the lowest
+    non-empty band. With an admissible heuristic that is optimal — some cell of
+    every optimal path sits in the open set with its optimal cost and ``f`` at
+    most the optimum. Cells expanded before the hand-over are final (the heap
+    phase is plain A* with a consistent heuristic). The cap counts distinct
+    cells expanded, as in the heap phase (a re-expansion is not a new cell), and
+    is checked band by band: a band that would pass it is not expanded.
+    """
+    n = len(free_bytes)
+    free = np.frombuffer(free_bytes, dtype=np.uint8).astype(bool)
+    gr, gc = divmod(g_idx, w2)
+    off = np.array([1, -1, w2, -w2, w2 + 1, w2 - 1, -w2 + 1, -w2 - 1])
+    side_r = np.array([w2, w2, -w2, -w2])
+    side_c = np.array([1, -1, 1, -1])
+    step = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
+    cost = np.full(n, np.inf)
+    keys = np.fromiter(g.keys(), dtype=np.int64, count=len(g))
+    cost[keys] = np.fromiter(g.values(), dtype=np.float64, count=len(g))
+    par = np.full(n, -1, dtype=np.int64)
+    par[np.fromiter(parent.keys(), dtype=np.int64, count=len(parent))] = \
+        np.fromiter(parent.values(), dtype=np.int64, count=len(parent))
+    done = np.frombuffer(bytes(closed), dtype=np.uint8).astype(bool)
+    mark = np.full(n, -1, dtype=np.int64)        # scratch for de-duplicating without sorting
+    entries = np.array(heap, dtype=np.float64).reshape(-1, 2)
+    cells = entries[:, 1].astype(np.int64)
+    keep = ~done[cells]
+    buckets: dict[int, list[np.ndarray]] = {}
+    _bucket(buckets, cells[keep], entries[keep, 0], 0)
+    while buckets:
+        k = min(buckets)
+        if cost[g_idx] <= k * WAVE_BAND + 1e-9:
+            break
+        batch = _distinct(np.concatenate(buckets.pop(k)), mark)
+        first_time = batch[~done[batch]]
+        if expansions + first_time.size > max_expansions:
+            return PlanResult("capped", expansions=expansions,
+                              reason=f"A* expansion cap of {max_expansions} reached before the goal")
+        expansions += first_time.size
+        done[first_time] = True
+        nb = batch[:, None] + off
+        ok = free[nb]
+        ok[:, 4:] &= free[batch[:, None] + side_r] | free[batch[:, None] + side_c]
+        rows, dirs = np.nonzero(ok)
+        src = batch[rows]
+        nb = nb[rows, dirs]
+        cand = cost[src] + step[dirs]
+        better = cand < cost[nb] - 1e-9
+        if not better.any():
+            continue
+        nb, cand, src = nb[better], cand[better], src[better]
+        np.minimum.at(cost, nb, cand)
+        won = cand == cost[nb]                      # the cheapest offer (any one of equal ties)
+        par[nb[won]] = src[won]
+        improved = _distinct(nb[won], mark)
+        r, c = np.divmod(improved, w2)
+        _bucket(buckets, improved, cost[improved] + np.hypot(r - gr, c - gc) * TIE, k)
+    if not np.isfinite(cost[g_idx]):
+        return PlanResult("unreachable", expansions=expansions,
+                          reason=f"goal {(gr - 1, gc - 1)} is not reachable through free space")
+    path = []
+    cur = g_idx
+    while cur != -1:
+        r, c = divmod(int(cur), w2)
+        path.append((r - 1, c - 1))
+        cur = par[cur]
+    path.reverse()
+    return PlanResult("ok", path, float(cost[g_idx]), expansions)
+
+
+def _distinct(cells: np.ndarray, mark: np.ndarray) -> np.ndarray:
+    """``cells`` without repeats (first occurrences, in order), in O(n) using the scratch ``mark``."""
+    pos = np.arange(cells.size)
+    mark[cells] = pos
+    return cells[mark[cells] == pos]
+
+
+def _bucket(buckets: dict, cells: np.ndarray, f: np.ndarray, lowest: int) -> None:
+    """File open ``cells`` by ``floor(f / WAVE_BAND)``, never below band ``lowest`` (rounding)."""
+    if cells.size == 0:
+        return
+    ids = np.maximum(np.floor(f / WAVE_BAND).astype(np.int64), lowest)
+    lo, hi = int(ids.min()), int(ids.max())
+    if lo == hi:
+        buckets.setdefault(lo, []).append(cells)
+        return
+    for b in range(lo, hi + 1):                # new cells span a few bands: f grows by <= sqrt(2)
+        part = cells[ids == b]
+        if part.size:
+            buckets.setdefault(b, []).append(part)
 
 
 def _walk_back(parent: dict[int, int], cur: int, w2: int) -> list[tuple[int, int]]:

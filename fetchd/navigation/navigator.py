@@ -278,7 +278,7 @@ class Navigator:
                 log.info("navigation: frontier (%.2f, %.2f) blacklisted: no progress", *goal)
                 job.goal_frontier = None
             elif job.cycles % REPLAN_EVERY != 0:
-                cmd = self.follower.update(now, pose, clearance)
+                cmd = self._follow(now, pose, clearance)
                 if cmd.kind == "drive":
                     return cmd
                 if cmd.kind == "reached":
@@ -319,7 +319,7 @@ class Navigator:
             self.path = route.waypoints
             self.follower.set_path(route.waypoints)
             job.phase = "follow"
-        cmd = self.follower.update(now, pose, clearance)
+        cmd = self._follow(now, pose, clearance)
         if cmd.kind == "replan":
             job.phase = "plan"
         return cmd
@@ -350,12 +350,21 @@ class Navigator:
         if cmd.kind == "follow":
             box = sighting.box if sighting is not None else None
             clearance = forward_clearance(frame, self.config, box).distance
-            fcmd = self.follower.update(now, pose, clearance)
+            fcmd = self._follow(now, pose, clearance)
             if fcmd.kind == "drive":
                 return fcmd
             if fcmd.kind == "replan":
                 return stop("stop", fcmd.reason)
             return self._creep(pose, approach.goal, clearance)
+        return cmd
+
+    def _follow(self, now: float, pose: Pose2D, clearance: float) -> Command:
+        """The follower's command, with the reactive depth check applied to forward motion only
+        (turning in place next to a table is how the robot gets away from it)."""
+        cmd = self.follower.update(now, pose)
+        if cmd.kind == "drive" and cmd.linear > 0.0 and clearance < float(self.cfg["reactive_stop_dist"]):
+            self.follower.clear()
+            return stop("replan", f"obstacle {clearance:.2f} m ahead (reactive stop); replanning")
         return cmd
 
     def _creep(self, pose: Pose2D, goal, clearance: float) -> Command:

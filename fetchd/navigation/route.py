@@ -69,7 +69,14 @@ def plan_route(grid: OccupancyGrid, swept: Swept, start: tuple[float, float],
     sr, sc = grid.world_to_cell(*start)
     if not grid.in_bounds(sr, sc):
         return Route(reason=f"the robot at ({start[0]:.2f}, {start[1]:.2f}) is outside the map")
-    ok[sr, sc] = True  # the robot stands here, whatever the map thinks
+    # the robot stands here, whatever the map thinks; and if it stands too close to an
+    # obstacle (inside the inflation), let it leave through the free cells around it
+    escape = int(np.ceil((float(cfg["robot_radius"]) + 0.1) / grid.resolution))
+    n = grid.size
+    r0, r1, c0, c1 = max(sr - escape, 0), min(sr + escape + 1, n), max(sc - escape, 0), min(sc + escape + 1, n)
+    around = (grid.free() | swept.mask)[r0:r1, c0:c1] & ~grid.occupied()[r0:r1, c0:c1]
+    ok[r0:r1, c0:c1] |= around
+    ok[sr, sc] = True
     gr, gc = grid.world_to_cell(*goal)
     if not grid.in_bounds(gr, gc):
         return Route(reason=f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is outside the map")

@@ -69,7 +69,7 @@ def test_expansion_cap_is_honoured_and_reported():
     blocked = np.zeros((300, 300), bool)
     blocked[:, 150] = True                 # the goal is unreachable: the search would visit half the grid
     res = plan(blocked, (150, 10), (150, 290), max_expansions=5000)
-    assert res.status == "capped" and res.expansions == 5000
+    assert res.status == "capped" and 4000 < res.expansions <= 5000
     assert "expansion cap of 5000" in res.reason
     assert plan(blocked, (150, 10), (150, 290), max_expansions=10 ** 6).status == "unreachable"
     open_grid = np.zeros((300, 300), bool)
@@ -159,3 +159,34 @@ def test_plan_path_in_world_coordinates_moves_start_and_goal_out_of_the_margin()
     assert nearest_free(blocked, (2, 2), 3) is None
     blocked[0, 4] = False
     assert nearest_free(blocked, (2, 2), 3) == (0, 4) and nearest_free(blocked, (2, 2), 2) is None
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_batched_continuation_is_optimal_too(monkeypatch, seed):
+    """Force the hand-over to the batched (label-correcting) phase after a few expansions."""
+    from fetchd.navigation import astar
+    monkeypatch.setattr(astar, "WAVE_AFTER", 5)
+    monkeypatch.setattr(astar, "WAVE_MIN_OPEN", 1)
+    blocked = random_grid(seed, n=60, density=0.25)
+    start, goal = (0, 0), (59, 59)
+    ref = dijkstra_cost(blocked, start, goal)
+    res = plan(blocked, start, goal)
+    if math.isinf(ref):
+        assert res.status == "unreachable"
+    else:
+        assert res.ok and res.cost == pytest.approx(ref, abs=1e-9)
+        assert path_cost(res.path) == pytest.approx(ref, abs=1e-9)
+        assert_valid_path(blocked, res.path, start, goal)
+
+
+def test_batched_continuation_honours_the_cap(monkeypatch):
+    from fetchd.navigation import astar
+    monkeypatch.setattr(astar, "WAVE_AFTER", 100)
+    blocked = np.zeros((300, 300), bool)
+    blocked[:, 150] = True
+    res = plan(blocked, (150, 10), (150, 290), max_expansions=5000)
+    assert res.status == "capped" and 4000 < res.expansions <= 5000
+    assert plan(blocked, (150, 10), (150, 290), max_expansions=10 ** 6).status == "unreachable"
+    open_grid = np.zeros((300, 300), bool)
+    wide = plan(open_grid, (10, 20), (280, 200))
+    assert wide.ok and wide.cost == pytest.approx(180 * SQRT2 + 90)
