@@ -171,3 +171,37 @@ def test_resolve_destination_by_name_or_tag_with_a_clear_error():
 def test_config_validates_destinations(bad, expected):
     with pytest.raises(ConfigError, match=expected):
         config_mod.load(overrides={"tags": {"destinations": bad}})
+
+
+def test_a_bin_tag_in_the_simulator_lands_on_the_bin(detector):
+    """The sim's own tag texture, intrinsics and camera pose: the tag on a bin's face is found
+    with its destination name, within 3 cm of where the world builder put it, facing the robot."""
+    pytest.importorskip("pybullet", reason="the simulator needs pybullet (pip install 'fetchd[sim]')")
+    from fetchd.sim_driver.camera import SimCamera
+    from fetchd.sim_driver.engine import Simulation
+    from fetchd.sim_driver.head import SimHead
+    from fetchd.sim_driver.params import SimParams
+    from fetchd.sim_driver.truth import GroundTruth
+    from fetchd.sim_driver.world_spec import BinSpec, WorldSpec, walls
+
+    size = 6.0
+    bin_spec = BinSpec("bin_tag2", 2, 4.5, 3.3, math.pi)       # its tagged +x face looks back at -x
+    spec = WorldSpec("lab", 0, (size, size), ((0.0, 0.0, size, size),), (), (walls((size, size), []),),
+                     (), (bin_spec,), (), (3.0, 3.0, 0.0))
+    sim = Simulation(SimParams.with_overrides(camera_width=640, camera_height=480, tag_ids=[2]), spec)
+    try:
+        cam, head = SimCamera(sim, sim.clock), SimHead(sim, sim.clock)
+        cam.open()
+        head.open()
+        head.set_target(0.0, -0.3, sim.clock.now() + 2.0)
+        sim.clock.sleep_until(sim.clock.now() + 1.0)
+        frame = cam.read(1.0)
+        x, y, th = GroundTruth(sim).robot_pose()
+    finally:
+        sim.close()
+    [tag] = detector.detect_frame(frame, Pose2D(x, y, th))
+    sx, _, sz = bin_spec.size
+    truth = np.array([bin_spec.x - (sx / 2 + 0.002), bin_spec.y, sz / 2])   # the world builder's plate
+    assert tag.tag_id == 2 and tag.destination == "banana bin"
+    assert np.linalg.norm(np.array(tag.world_position) - truth) < 0.03
+    assert tag.world_normal[0] < -0.99                                  # facing the robot (−x)
