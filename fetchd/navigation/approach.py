@@ -79,6 +79,12 @@ class Approach:
             return stop("plan", "target confirmed; planning the approach", self.goal)
         return FOLLOW
 
+    def request_replan(self) -> None:
+        """The path in hand is spent or blocked (the follower said ``reached`` short of the
+        standoff, or ``replan``): the next update plans again from the latest estimate."""
+        if self.state == "following":
+            self.state = "idle"
+
     def _turn(self, offset: float) -> Command:
         angular = -math.copysign(self.turn_rate, offset)
         return Command("drive", 0.0, angular, self.duration,

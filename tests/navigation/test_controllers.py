@@ -109,6 +109,14 @@ def test_approach_drift_stops_rotates_and_replans_with_hysteresis():
     assert left.update(0.1, Pose2D(), seen(0.1, offset=-80.0)).angular == pytest.approx(0.4)
 
 
+def test_approach_replans_on_request():
+    a = Approach(cfg())
+    a.update(0.0, Pose2D(), seen(0.0))
+    a.request_replan()
+    cmd = a.update(0.1, Pose2D(), seen(0.1, world=(2.8, 0.1)))
+    assert cmd.kind == "plan" and cmd.goal == (2.8, 0.1)
+
+
 def test_approach_reaches_at_the_standoff():
     a = Approach(cfg(standoff=0.35))
     a.update(0.0, Pose2D(), seen(0.0, world=(1.0, 0.0)))
