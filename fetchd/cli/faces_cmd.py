@@ -70,12 +70,12 @@ def _list(args: argparse.Namespace, ctl: Ctl, cfg: dict) -> int:
 
 def _add(args: argparse.Namespace, ctl: Ctl, cfg: dict) -> int:
     from ..perception.face_store import FaceStore, validate_name
-    validate_name(args.name)               # refuse a bad name before loading dlib
+    name = validate_name(args.name)        # refuse a bad name before loading dlib
     from ..perception.faces import DlibFaceEncoder
     store = FaceStore(cfg["dir"])
-    path = store.add(args.name, args.image, DlibFaceEncoder.from_config(cfg))
-    photos = len(store.people().get(validate_name(args.name), []))
-    ctl.emit({"name": validate_name(args.name), "photo": str(path), "photos": photos},
+    path = store.add(name, args.image, DlibFaceEncoder.from_config(cfg))
+    photos = len(store.people().get(name, []))
+    ctl.emit({"name": name, "photo": str(path), "photos": photos},
              lambda r: f"enrolled {r['name']}: {r['photo']} ({r['photos']} photo"
                        f"{'s' if r['photos'] != 1 else ''})")
     return EXIT_OK

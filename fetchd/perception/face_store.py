@@ -31,6 +31,7 @@ import logging
 import os
 import re
 import shutil
+import stat
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -278,6 +279,9 @@ class FaceStore:
         self.root.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=".encodings-", suffix=".npz.tmp", dir=self.root)
         try:
+            # mkstemp makes 0600; the daemon and fetchctl run as different users of one group,
+            # so give the cache the directory's read/write bits (0750 from tmpfiles → 0640)
+            os.chmod(fd, stat.S_IMODE(self.root.stat().st_mode) & 0o666)
             with os.fdopen(fd, "wb") as f:
                 np.savez(f, version=np.int64(CACHE_VERSION), settings=np.str_(settings),
                          keys=np.array(keys, dtype=np.str_),

@@ -158,6 +158,8 @@ class TagDetection:
         return tuple(float(v) for v in -self.world_from_tag[:3, 2])
 
     def to_dict(self) -> dict:
+        """The JSON form for events: ``confidence`` is the decision margin scaled to [0, 1]
+        (a clean, well-lit tag decodes with a margin near or above 100)."""
         out = {"tag": self.tag_id, "family": self.family, "destination": self.destination,
                "confidence": round(min(1.0, self.decision_margin / 100.0), 4),
                "distance": round(self.distance, 4), "stamp": self.stamp,

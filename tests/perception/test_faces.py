@@ -171,9 +171,11 @@ def test_cache_is_reused_and_refreshed_when_a_photo_changes(tmp_path, encoder):
     (tmp_path / "set" / "Grace Hopper").mkdir()
     a = _save(tmp_path / "set" / "astronaut" / "a.png", _astronaut_head())
     h = _save(tmp_path / "set" / "Grace Hopper" / "h.png", _hopper())
+    os.chmod(store.root, 0o750)                  # as systemd-tmpfiles creates it
     first = CountingEncoder(encoder)
     k1 = store.load(first)
     assert first.encodes == 2 and k1.computed == 2
+    assert store.cache_path.stat().st_mode & 0o777 == 0o640   # group (fetchctl users) may read
     again = CountingEncoder(encoder)
     assert store.load(again).reused == 2 and again.encodes == 0
     # the Grace Hopper photo is replaced by a stranger's: only it is re-encoded
