@@ -3,7 +3,6 @@ kinematic robot: scan, find a frontier, plan, follow with the reactive check, an
 
 import math
 
-import numpy as np
 
 from fetchd.drivers.types import Intrinsics, Pose2D
 from fetchd.navigation.approach import Approach
