@@ -152,15 +152,18 @@ class SimClock(Clock):
                 self._cond.wait(timeout=0.05)
 
     def _advance_to(self, t: float) -> None:
-        while self._steps * self.dt < t - _EPS and not self.closed:
+        while self._steps * self.dt < t - _EPS:
+            if self.closed:
+                # the world is gone: time still moves (the contract of sleep_until), physics does not
+                self._steps = max(self._steps, math.ceil(t / self.dt - 1e-6))
+                return
             self._wait_for_holds()
             with self.lock:
                 if self.closed:
-                    return
+                    continue
                 self._step_fn()
                 self._steps += 1
-            waiting = self._waiting
-            if waiting and self.now() >= min(waiting) - _EPS:
+            if self.now() >= min(self._waiting, default=math.inf) - _EPS:
                 with self._cond:     # wake passive waiters only when one is due, not every step
                     self._cond.notify_all()
             if self.pace_realtime:

@@ -82,3 +82,12 @@ def test_camera_read_steps_the_clock_itself_when_nobody_paces(sim):
     assert [f.stamp for f in frames] == pytest.approx([0.0, 0.2, 0.2 + 0.2], abs=sim.clock.dt)
     assert sim.clock.now() == pytest.approx(frames[-1].stamp)
     assert camera.frames_rendered == 3
+
+
+def test_a_closed_simulation_still_lets_time_pass_but_not_physics():
+    s = make_sim(lab())
+    clock = s.clock
+    s.close()
+    clock.sleep_until(1.0)
+    assert clock.now() >= 1.0
+    assert clock.wait_until(2.0) is False
