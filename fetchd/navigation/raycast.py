@@ -20,7 +20,9 @@ grid then applies:
   top is not seen), up to ``ray_max`` for a long one. A ray from a camera above
   the band clears only from where it descends into the band.
 
-The end cell of a clearing segment is never freed (lines exclude their end).
+A segment's cells are its 8-connected Bresenham line, both ends included
+(:mod:`~fetchd.navigation.lines`); an obstacle hit's own cell is never freed,
+because in a frame a hit outranks any ray that passes (see ``grid``).
 
 All arithmetic is elementwise float64 in a fixed order, and the camera pose's
 heading is turned into ``cos``/``sin`` once with :mod:`math`, so that a per-ray
