@@ -17,7 +17,8 @@ Both tcod searches let diagonals squeeze between corner-touching obstacles,
 which fetchd forbids; the grids are made free of such pinches so the rules
 coincide. pyastar2d is not a peer: it charges a diagonal step the same as a
 cardinal one, so its optimum is a different path. Figures: milliseconds, cost
-(cells), fetchd's expansions, and fetchd ÷ peer (goal: within 2×).
+(cells), fetchd's expansions, and fetchd ÷ peer (goal: within 2×); the
+``heap-only`` column is fetchd without the batched continuation, for scale.
 
     .venv/bin/python bench/nav_astar.py [--repeat 5]
 """
@@ -31,6 +32,7 @@ import time
 
 import numpy as np
 
+from fetchd.navigation import astar
 from fetchd.navigation.astar import SQRT2, path_cost, plan
 
 N = 300
@@ -118,6 +120,14 @@ def run(repeat: int) -> list[dict]:
         def ours():
             return plan(blocked, s, g, max_expansions=50000)
 
+        def heap_only():
+            saved = astar.WAVE_AFTER
+            astar.WAVE_AFTER = -1               # never hand over to the batched phase
+            try:
+                return plan(blocked, s, g, max_expansions=50000)
+            finally:
+                astar.WAVE_AFTER = saved
+
         def pathfinder():
             cost = (~blocked).astype(np.int32)
             graph = tcod.path.SimpleGraph(cost=cost, cardinal=800_000, diagonal=1_131_371)
@@ -130,14 +140,18 @@ def run(repeat: int) -> list[dict]:
             return [s] + [(y, x) for x, y in astar.get_path(s[1], s[0], g[1], g[0])]
 
         t_ours, r = best_of(ours, repeat)
+        t_heap, r_heap = best_of(heap_only, repeat)
         t_pf, p_pf = best_of(pathfinder, repeat)
         t_leg, p_leg = best_of(legacy, repeat)
         if not r.ok:
             raise SystemExit(f"{grid_name} {query}: fetchd failed: {r.reason}")
+        if abs(r_heap.cost - r.cost) > 1e-9:
+            raise SystemExit(f"{grid_name} {query}: heap-only cost {r_heap.cost} != {r.cost}")
         c_pf, c_leg = path_cost(p_pf), path_cost(p_leg)
         if abs(c_pf - r.cost) > 1e-6:
             raise SystemExit(f"{grid_name} {query}: path costs differ: fetchd {r.cost:.6f}, tcod {c_pf:.6f}")
-        rows.append({"grid": grid_name, "query": query, "ours_ms": t_ours, "pf_ms": t_pf, "legacy_ms": t_leg,
+        rows.append({"grid": grid_name, "query": query, "ours_ms": t_ours, "heap_ms": t_heap,
+                     "pf_ms": t_pf, "legacy_ms": t_leg,
                      "cost": r.cost, "legacy_cost": c_leg, "expansions": r.expansions,
                      "free": int((~blocked).sum())})
     return rows
@@ -149,11 +163,12 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     rows = run(args.repeat)
     print(f"A* on {N}x{N} grids, best of {args.repeat}; equal path cost checked against tcod.Pathfinder")
-    print(f"{'grid':10} {'query':17} {'fetchd':>8} {'tcod.PF':>8} {'tcod.AStar':>10} {'cost':>9} "
-          f"{'expanded':>8} {'vs PF':>6} {'vs AStar':>8}")
+    print(f"{'grid':10} {'query':17} {'fetchd':>8} {'heap-only':>9} {'tcod.PF':>8} {'tcod.AStar':>10} "
+          f"{'cost':>9} {'expanded':>8} {'vs PF':>6} {'vs AStar':>8}")
     for r in rows:
         flag = "" if abs(r["legacy_cost"] - r["cost"]) < 1e-4 else f"  (AStar subopt: {r['legacy_cost']:.2f})"
-        print(f"{r['grid']:10} {r['query']:17} {r['ours_ms']:7.2f}ms {r['pf_ms']:7.2f}ms {r['legacy_ms']:9.2f}ms "
+        print(f"{r['grid']:10} {r['query']:17} {r['ours_ms']:7.2f}ms {r['heap_ms']:8.2f}ms "
+              f"{r['pf_ms']:7.2f}ms {r['legacy_ms']:9.2f}ms "
               f"{r['cost']:9.2f} {r['expansions']:8d} {r['ours_ms'] / r['pf_ms']:5.1f}x "
               f"{r['ours_ms'] / r['legacy_ms']:7.1f}x{flag}")
     return 0
