@@ -11,20 +11,26 @@ blocked): that gap has zero width. Passing one obstacle corner diagonally is
 allowed — the grid the planner sees is already inflated by the robot's radius,
 which is the real clearance.
 
-Why a hand-tuned heapq loop and not numpy: A* is one expansion at a time, each
-depending on the last; a vectorised wavefront (one round of numpy calls per
-step of the path) needs ~300–600 rounds on a 300 × 300 grid, each costing more
-than the whole search does here when A* expands little more than the path, and
-still trailing a compiled A* when it expands many cells. The loop keeps
-per-neighbour work to a few byte and dict look-ups: free space is a padded
-``bytes`` object (no bounds checks), the cost-so-far and parent maps are dicts
-holding only the cells touched. Why not the compiled peers as the
+How it is fast enough in Python: A* is one expansion at a time, each
+depending on the last, so it starts as a hand-tuned heapq loop — free space a
+padded ``bytes`` object (no bounds checks), cost-so-far and parents in dicts
+holding only the cells touched, the eight moves unrolled. That is the fastest
+form while the search threads a corridor or runs straight at the goal. Once it
+floods a wide front (open rooms, clutter: thousands of expansions, a long open
+list) it hands its state to a batched, label-correcting continuation that
+expands a whole band of ``f`` per round with a dozen numpy calls (2–4× faster
+there, still optimal; see :func:`_wave`). A purely vectorised wavefront would
+need one round per step of the path, slower than the loop when A* expands
+little more than the path. ``bench/nav_astar.py`` has the figures: within 2× of
+tcod's compiled pathfinder where the search is narrow, 4–20× behind it where
+tens of thousands of cells must be expanded.
+Why not the compiled peers as the
 implementation: neither keeps these rules — tcod's ``AStar`` (Euclidean, float
 costs) stops when the goal is first *generated*, so its paths are not always
 optimal, lets diagonals squeeze between corner-touching obstacles and has no
 expansion cap; tcod's ``Pathfinder`` is optimal but with integer costs, an
 octile heuristic and no cap; pyastar2d charges diagonals the same as cardinal
-moves. ``bench/nav_astar.py`` measures this loop against tcod in the same run.
+moves.
 """
 
 from __future__ import annotations
