@@ -24,8 +24,8 @@ need one round per step of the path, slower than the loop when A* expands
 little more than the path. ``bench/nav_astar.py`` has the figures: within 2× of
 tcod's compiled pathfinder where the search is narrow, 4–20× behind it where
 tens of thousands of cells must be expanded.
-Why not the compiled peers as the
-implementation: neither keeps these rules — tcod's ``AStar`` (Euclidean, float
+
+Why not a compiled peer as the implementation: none keeps these rules — tcod's ``AStar`` (Euclidean, float
 costs) stops when the goal is first *generated*, so its paths are not always
 optimal, lets diagonals squeeze between corner-touching obstacles and has no
 expansion cap; tcod's ``Pathfinder`` is optimal but with integer costs, an
