@@ -141,6 +141,12 @@ def abs_dir(v: Any) -> str | None:
     return None
 
 
+def abs_dir(v: Any) -> str | None:
+    if not isinstance(v, str) or not v.startswith("/"):
+        return "must be an absolute path string"
+    return None
+
+
 SCHEMA: dict[str, dict[str, Field]] = {
     "daemon": {
         "socket": Field("/run/fetchd/fetchd.sock", abs_path,
@@ -148,6 +154,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "allow_uids": Field([0], int_list(), "peer uids allowed on the socket (besides the socket group)"),
         "allow_gids": Field([], int_list(), "peer gids allowed on the socket; the socket's own group is always allowed"),
         "log_level": Field("info", one_of(*LOG_LEVELS), "log verbosity"),
+        "state_dir": Field("/var/lib/fetchd", abs_dir, "where fetchd keeps what it makes (map pictures under maps/)"),
         "event_interval": Field(1.0, number(0.05, 60.0), "seconds between loop statistics events"),
         "max_clients": Field(64, integer(1, 1024), "simultaneous socket clients; more are refused"),
     },
@@ -274,7 +281,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "sighting_radius": Field(1.5, number(0.0, 100.0), "frontiers within this distance (m) of the last target sighting are preferred"),
         "sighting_bonus": Field(10.0, number(1.0, 1e6), "score multiplier of frontiers near the last target sighting"),
         "astar_max_expansions": Field(50000, integer(1, 100_000_000), "A* gives up after expanding this many cells"),
-        "robot_radius": Field(0.25, number(0.0, 5.0), "obstacles are inflated by this clearance radius (m) before planning"),
+        "robot_radius": Field(0.2, number(0.0, 5.0), "obstacles are inflated by this clearance radius (m) before planning"),
         "waypoint_spacing": Field(1.0, number(0.05, 100.0), "planned paths are simplified to about one waypoint per this many metres"),
         "waypoint_tolerance": Field(0.15, number(0.01, 10.0), "a waypoint counts as reached within this distance (m)"),
         "heading_gain": Field(1.5, number(0.0, 100.0, lo_open=True), "proportional gain from heading error (rad) to angular speed (rad/s)"),
@@ -282,8 +289,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "cruise_speed": Field(0.3, number(0.0, 5.0, lo_open=True), "path-following linear speed, m/s"),
         "max_turn_rate": Field(1.0, number(0.0, 10.0, lo_open=True), "navigation angular speed limit, rad/s"),
         "command_duration": Field(0.3, number(0.02, 10.0), "duration (s) of each navigation drive command; renewed every update"),
-        "reactive_stop_dist": Field(0.4, number(0.0, 10.0), "stop and replan when an obstacle in the forward corridor is nearer than this (m)"),
-        "reactive_corridor_margin": Field(0.05, number(0.0, 5.0), "the forward corridor is the robot's width plus this margin each side (m)"),
+        "reactive_stop_dist": Field(0.3, number(0.0, 10.0), "stop and replan when an obstacle in the forward corridor is nearer than this (m)"),
+        "reactive_corridor_margin": Field(0.02, number(0.0, 5.0), "the forward corridor is the robot's width plus this margin each side (m)"),
         "standoff": Field(0.35, number(0.0, 10.0), "approach stops when the target is within this distance (m)"),
         "drift_stop_px": Field(60, integer(0, 10000), "approach: target this far (px) off the image centre stops the robot to re-centre"),
         "drift_resume_px": Field(40, integer(0, 10000), "approach: re-centring ends (and a replan follows) within this many px"),

@@ -46,6 +46,11 @@ class Robot:
         self.joints = JointSlots(float(ctl["joint_command_timeout"]))
         self.loop = ControlLoop(self.clock, ctl["rate_hz"], self._tick,
                                 on_thread_start=lambda: enter_realtime(ctl["realtime_priority"]))
+        # On a lockstep clock the loop *is* the world: when it stops, sim time stops and
+        # nothing moves, so the watchdog measures on that clock (a frame hold or a slow
+        # render pausing the loop is not a stall). On the robot it measures wall time.
+        if wall_clock is None and not self.clock.realtime:
+            wall_clock = self.clock
         self.watchdog = StallWatchdog(ctl["stall_timeout"], self._on_stall, wall_clock)
         self._health_period = 1.0 / ctl["health_rate_hz"]
         self._next_health = -math.inf

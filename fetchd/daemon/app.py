@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import socket
+from pathlib import Path
 import threading
 from typing import Any, Mapping
 
@@ -23,7 +24,9 @@ from ..control.robot import Robot
 from ..perception.pose_buffer import PoseBuffer
 from ..perception.worker import PerceptionWorker
 from .methods import MethodTable, robot_methods
+from .nav_methods import register_navigation
 from .perception_setup import start_perception
+from ..navigation.navigator import Navigator
 from .server import RpcServer
 from .systemd import Notifier, watchdog_interval
 
@@ -42,10 +45,12 @@ class Daemon:
         self.events = EventBus()
         self.notifier = notifier if notifier is not None else Notifier.from_environ(unset=True)
         self._clock = clock
+        self._watchdog_clock = wall_clock  # None: the Robot picks (wall time, or sim time when lockstep)
         self._wall = wall_clock or MonotonicClock()
         self._listen_socket = listen_socket
         self.drivers: DriverSet | None = None
         self.perception: PerceptionWorker | None = None
+        self.navigator: Navigator | None = None
         self.poses: PoseBuffer | None = None
         self.robot: Robot | None = None
         self.server: RpcServer | None = None
@@ -68,7 +73,7 @@ class Daemon:
         self.drivers = DriverSet(self.config, self._clock)
         log.info("drivers: %s", ", ".join(f"{k}={v}" for k, v in self.drivers.choice.items()))
         self.drivers.open()
-        self.robot = Robot(self.config, self.drivers, self.events, wall_clock=self._wall)
+        self.robot = Robot(self.config, self.drivers, self.events, wall_clock=self._watchdog_clock)
         interval = watchdog_interval(unset=True)
         if interval:
             self.robot.tick_hooks.append(self._make_watchdog_pinger(interval / 2.0))
@@ -81,9 +86,12 @@ class Daemon:
                               + (f": {self.robot.loop.error}" if self.robot.loop.error else ""))
         self.perception = start_perception(self.config, self.drivers, self.poses, self.events)
         robot_methods(self.robot, self.methods)
-        self.robot.status_extras["perception"] = (
-            self.perception.status if self.perception is not None else
-            (lambda: {"detector": None, "note": "object detection is off: no perception.model"}))
+        self.robot.status_extras["perception"] = self.perception.status
+        self.navigator = Navigator(self.config, self.robot, self.perception, self.poses, self.events,
+                                   Path(self.config["daemon"]["state_dir"]) / "maps")
+        self.navigator.start()
+        self.robot.status_extras["navigation"] = self.navigator.status
+        register_navigation(self.methods, self.navigator, self._detector_names)
         for name, func in self.drivers.rpc_methods().items():
             self.methods.register(name, func)
         self.server = RpcServer(self.config, self.methods, self.events,
@@ -96,6 +104,10 @@ class Daemon:
         self.notifier.ready()
         log.info("fetchd ready on %s (loop %.0f Hz)", self.server.address,
                  self.config["control"]["rate_hz"])
+
+    def _detector_names(self) -> tuple[str, ...]:
+        detector = self.perception.detector if self.perception is not None else None
+        return tuple(getattr(detector, "names", ())) if detector is not None else ()
 
     def _make_watchdog_pinger(self, every: float):
         """WATCHDOG=1 from the loop thread itself, so only a ticking loop keeps systemd happy."""
@@ -129,6 +141,8 @@ class Daemon:
         self._closed = True
         self.notifier.stopping()
         self._stats_stop.set()
+        if self.navigator is not None:
+            self.navigator.stop()
         if self.perception is not None:
             self.perception.stop()
         if self.robot is not None:

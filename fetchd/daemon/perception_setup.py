@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 
 
 def start_perception(config: Mapping[str, Any], drivers: DriverSet, poses: PoseBuffer,
-                     events: EventBus) -> PerceptionWorker | None:
+                     events: EventBus) -> PerceptionWorker:
     sec = config["perception"]
     provider = drivers.providers[drivers.choice["camera"]]
     groundtruth = getattr(provider, "groundtruth_source", None)
@@ -32,8 +32,11 @@ def start_perception(config: Mapping[str, Any], drivers: DriverSet, poses: PoseB
     if sec["detector"] == "yolo" and not sec["model"]:
         if groundtruth is None:
             log.warning("object detection is off: perception.model is empty "
-                        "(get a model with `fetchd model export` and set perception.model)")
-            return None
+                        "(get a model with `fetchd model export` and set perception.model); "
+                        "camera frames still feed the map")
+            worker = PerceptionWorker(config, drivers["camera"], None, poses, events, drivers.clock)
+            worker.start()
+            return worker
         log.warning("NO YOLO MODEL CONFIGURED (perception.model is empty): using the simulator's "
                     "GROUND-TRUTH detector instead of vision; set perception.model to an .onnx file "
                     "to run the real detector")

@@ -83,6 +83,16 @@ class Camera(Device):
         """A camera has no motion; stopping it is a no-op by definition."""
         return None
 
+    def pace_to_reader(self, enable: bool) -> bool:
+        """Ask the camera to hold time at each frame until this reader took the previous one.
+
+        Only a simulated camera on a lockstep clock can: sim time then waits for
+        perception (and whatever runs on its frames) instead of racing ahead of it,
+        so a run is as fast as the CPU allows *and* sees every frame. A real camera
+        cannot stop time; it returns False, which is this default.
+        """
+        return False
+
 
 class Base(Device):
     """A differential-drive mobile base commanded by body-frame twist."""

@@ -51,6 +51,12 @@ NAV_TILT = -0.35
 REPLAN_EVERY = 25
 #: creeping speed for the last centimetres of an approach (m/s)
 CREEP_SPEED = 0.08
+#: recovery after a reactive stop: back up this slowly for this long, so the obstacle,
+#: too near to be mapped (rays start at navigation.ray_min), comes into mapping range
+BACKUP_SPEED = -0.1
+BACKUP_TIME = 2.0
+#: reactive stops on the way to one frontier before it is blacklisted
+MAX_REACTIVE_STOPS = 3
 
 
 class NavigationError(FetchdError):
@@ -69,6 +75,8 @@ class Job:
     scanned: float = 0.0
     last_theta: float | None = None
     cycles: int = 0
+    recover_until: float = -1.0
+    reactive_stops: int = 0
     goal_frontier: tuple[float, float] | None = None
     history: list[str] = field(default_factory=list)
 
@@ -110,6 +118,7 @@ class Navigator:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.cycle_ms = 0.0
+        self.last_command: Command | None = None
         perception.add_listener(self._on_frame)
 
     # -- requests (any thread) -------------------------------------------------------
@@ -240,6 +249,9 @@ class Navigator:
 
     def _decide(self, job: Job, frame: RGBDFrame, detections, pose: Pose2D) -> Command:
         now = self.clock.now()
+        if now < job.recover_until:
+            return Command("drive", BACKUP_SPEED, 0.0, float(self.cfg["command_duration"]),
+                           "backing away from an obstacle too near to map")
         if job.kind == "approach":
             sighting = self._sighting(job.target, frame, detections, pose)
             if job.mode == "vision":
@@ -306,6 +318,7 @@ class Navigator:
                                       math.hypot(frontier.goal[0] - pose.x, frontier.goal[1] - pose.y))
                 return stop("plan", f"exploring towards ({frontier.goal[0]:.2f}, {frontier.goal[1]:.2f})")
             self.blacklist.add(frontier.goal, now, f"no path: {route.reason}")
+        job.reactive_stops = 0
         if job.kind == "explore":
             return stop("reached", "exploration complete: no frontier left")
         return stop("failed", "mapped mode: the home is explored and the target was not found")
@@ -340,7 +353,7 @@ class Navigator:
                                reach=float(self.cfg["standoff"]) + 0.35)
             if not route.ok:
                 # no path yet: keep exploring, preferring frontiers near the sighting
-                approach.state = "idle"
+                approach.request_replan()
                 job.phase = "explore"
                 return self._explore(job, pose, now, forward_clearance(frame, self.config).distance,
                                      cmd.goal)
@@ -364,7 +377,15 @@ class Navigator:
         cmd = self.follower.update(now, pose)
         if cmd.kind == "drive" and cmd.linear > 0.0 and clearance < float(self.cfg["reactive_stop_dist"]):
             self.follower.clear()
-            return stop("replan", f"obstacle {clearance:.2f} m ahead (reactive stop); replanning")
+            job = self._job
+            if job is not None:
+                job.recover_until = now + BACKUP_TIME
+                job.reactive_stops += 1
+                if job.goal_frontier is not None and job.reactive_stops >= MAX_REACTIVE_STOPS:
+                    self.blacklist.add(job.goal_frontier, now, "reactive stops on every try")
+                    job.reactive_stops = 0
+            return stop("replan", f"obstacle {clearance:.2f} m ahead (reactive stop); backing up, "
+                                  f"then replanning")
         return cmd
 
     def _creep(self, pose: Pose2D, goal, clearance: float) -> Command:
@@ -397,6 +418,7 @@ class Navigator:
 
     # -- commands and results ------------------------------------------------------------
     def _apply(self, job: Job, cmd: Command) -> None:
+        self.last_command = cmd
         if cmd.kind in ("reached", "failed"):
             self._finish(cmd.kind, cmd.reason)
             return
@@ -457,4 +479,7 @@ class Navigator:
                 "unreachable": [r.to_dict() for r in self.report.rejected_for("unreachable")],
                 "blacklisted": self.blacklist.to_list(), "last_result": self.last_result,
                 "cycle_ms": round(self.cycle_ms, 2),
+                "command": None if self.last_command is None else {
+                    "kind": self.last_command.kind, "linear": self.last_command.linear,
+                    "angular": self.last_command.angular, "reason": self.last_command.reason},
                 "traversable_m2": float(traversable(self.grid, self.swept).sum()) * self.grid.resolution ** 2}

@@ -44,7 +44,7 @@ class PerceptionWorker:
         self.tracker = TargetTracker.from_config(sec)
         self._period = 1.0 / float(sec["rate_hz"])
         self._next_detect = -float("inf")
-        self._listeners: list[Callable[[RGBDFrame], None]] = []
+        self._listeners: list[Callable[[RGBDFrame, tuple | None], None]] = []
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
@@ -57,17 +57,22 @@ class PerceptionWorker:
         self._detect_stamps: deque[float] = deque(maxlen=20)
         self._timings: deque[float] = deque(maxlen=50)
 
-    def add_listener(self, fn: Callable[[RGBDFrame], None]) -> None:
+    def add_listener(self, fn: Callable[[RGBDFrame, tuple | None], None]) -> None:
+        """``fn(frame, detections)`` after each frame; detections is None when the detector
+        skipped this frame (it runs at ``perception.rate_hz`` at most)."""
         self._listeners.append(fn)
 
     # -- thread -------------------------------------------------------------------------
     def start(self) -> None:
         if self._thread is None:
+            if not self.clock.realtime and self.camera.pace_to_reader(True):
+                log.info("perception: lockstep clock; sim time waits for each frame to be processed")
             self._thread = threading.Thread(target=self._run, name="fetchd-perception", daemon=True)
             self._thread.start()
 
     def stop(self, timeout: float = 2.0) -> None:
         self._stop.set()
+        self.camera.pace_to_reader(False)
         if self._thread is not None:
             self._thread.join(timeout)
 
@@ -96,17 +101,18 @@ class PerceptionWorker:
         with self._lock:
             self.latest = frame
             self.frames += 1
+        detections = None
+        if self.detector is not None and frame.stamp >= self._next_detect:
+            self._next_detect = frame.stamp + self._period
+            detections = self._detect(frame)
         for fn in self._listeners:
             try:
-                fn(frame)
+                fn(frame, detections)
             except Exception:
                 log.exception("frame listener failed")
-        if frame.stamp >= self._next_detect:
-            self._next_detect = frame.stamp + self._period
-            self._detect(frame)
         return frame
 
-    def _detect(self, frame: RGBDFrame) -> None:
+    def _detect(self, frame: RGBDFrame) -> tuple:
         t0 = time.perf_counter()
         source = frame if isinstance(self.detector, GroundTruthDetector) else frame.color
         result = self.detector.detect(source)
@@ -123,6 +129,7 @@ class PerceptionWorker:
                                 box=list(det.box), stamp=frame.stamp,
                                 world=None if t is None else list(t.position),
                                 confirmed=bool(t and t.confirmed))
+        return tuple(result.detections)
 
     # -- queries ------------------------------------------------------------------------
     def status(self) -> dict:
@@ -132,7 +139,9 @@ class PerceptionWorker:
             targets = [t.to_dict() for t in self.tracker.targets(confirmed_only=True)]
         span = stamps[-1] - stamps[0] if len(stamps) > 1 else 0.0
         rate = (len(stamps) - 1) / span if span > 0 else 0.0
-        return {"detector": self.detector.describe(), "rate_hz": rate, "frames": self.frames,
+        described = (self.detector.describe() if self.detector is not None else
+                     {"backend": None, "note": "object detection is off: no perception.model"})
+        return {"detector": described, "rate_hz": rate, "frames": self.frames,
                 "detections_run": self.detections_run, "misses": self.misses,
                 "detect_ms_p50": timings[len(timings) // 2] if timings else 0.0,
                 "last_error": self.last_error,

@@ -212,7 +212,7 @@ def test_forward_clearance_sees_an_obstacle_in_the_corridor_only():
 
 
 def test_forward_clearance_excludes_the_target_box():
-    c = cfg()
+    c = cfg(reactive_stop_dist=0.4)
     f = frame(Scene([Box(0.35, 0.5, -0.1, 0.1, 0.0, 0.5)]))
     full = (0, 0, INTR.width, INTR.height)
     assert forward_clearance(f, c).blocked and not forward_clearance(f, c, exclude_box=full).blocked
