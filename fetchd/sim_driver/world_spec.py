@@ -23,6 +23,10 @@ WALL_HEIGHT = 2.0
 DOOR_WIDTH = 0.9
 MAX_EXTENT = 15.0
 TABLE_MAX_HEIGHT = 0.45
+#: free floor kept around tables so the robot (0.35 m across) can drive up to them
+TABLE_CLEARANCE = 0.5
+#: objects on tables stand at most this far in from an edge (the arm reaches ~0.4 m past it)
+REACH_FROM_EDGE = 0.2
 
 WALL_RGBA = (0.88, 0.86, 0.82, 1.0)
 TABLE_RGBA = (0.55, 0.36, 0.2, 1.0)
@@ -288,7 +292,7 @@ def random_home(seed: int, tag_ids: tuple[int, ...] = (0,)) -> WorldSpec:
         w = float(rng.uniform(0.6, 1.2))
         d = float(rng.uniform(0.5, 0.8))
         h = round(float(rng.uniform(0.35, TABLE_MAX_HEIGHT)), 2)
-        spot = placer.place(room, math.hypot(w, d) / 2)
+        spot = placer.place(room, math.hypot(w, d) / 2, margin=TABLE_CLEARANCE)
         if spot is not None:
             t = table(f"table_{i}", spot[0], spot[1], 0.0, w, d, h)
             tables.append(t)
@@ -308,9 +312,11 @@ def random_home(seed: int, tag_ids: tuple[int, ...] = (0,)) -> WorldSpec:
         on_table = bool(tables) and rng.uniform() < 0.5
         if on_table:
             t = tables[int(rng.integers(0, len(tables)))]
-            hx, hy = t.half_xy[0] - 0.12, t.half_xy[1] - 0.1
+            # near the front or back edge (within REACH_FROM_EDGE): the arm reaches it from beside the table
+            hx = t.half_xy[0] - 0.12
             x = t.x + float(rng.uniform(-hx, hx))
-            y = t.y + float(rng.uniform(-hy, hy))
+            side = 1.0 if rng.uniform() < 0.5 else -1.0
+            y = t.y + side * (t.half_xy[1] - float(rng.uniform(0.07, REACH_FROM_EDGE)))
             if any(math.hypot(x - o.x, y - o.y) < 0.18 for o in objects):
                 on_table = False
             else:

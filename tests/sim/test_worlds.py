@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fetchd.sim_driver.truth import GroundTruth
-from fetchd.sim_driver.world_spec import (MAX_EXTENT, TABLE_MAX_HEIGHT, TARGET_CLASSES, home_1,
+from fetchd.sim_driver.world_spec import (MAX_EXTENT, REACH_FROM_EDGE, TABLE_MAX_HEIGHT, TARGET_CLASSES, home_1,
                                           make_world, random_home)
 
 from .helpers import make_sim
@@ -32,6 +32,9 @@ def test_random_homes_meet_the_brief(seed):
     assert tables and all(t.top <= TABLE_MAX_HEIGHT for t in tables)
     for o in spec.objects:
         assert o.z == 0.0 or any(abs(o.z - t.top) < 1e-9 for t in tables)
+        if o.z > 0.0:       # on a table: near its front or back edge, where the arm reaches it
+            t = min(tables, key=lambda t: math.hypot(o.x - t.x, o.y - t.y))
+            assert t.half_xy[1] - abs(o.y - t.y) <= REACH_FROM_EDGE + 1e-9
         assert 0.2 < o.x < spec.size[0] - 0.2 and 0.2 < o.y < spec.size[1] - 0.2
     assert [b.tag_id for b in spec.bins] == [0, 3]
     assert {p.face for p in spec.people} == {"astronaut", "grace_hopper"}
