@@ -1,11 +1,30 @@
 """The pybullet simulator driver (``[drivers] default = "sim"``).
 
-A LoCoBot-class mobile manipulator (:mod:`.robot_model`) in a generated home
-(:mod:`.world_spec`, :mod:`.world_build`), stepped in lockstep with the control
-loop by :class:`~.sim_clock.SimClock`, behind the same Camera, Base, Head and
-Arm interfaces as the real drivers (:mod:`.camera`, :mod:`.base`, :mod:`.head`,
-:mod:`.arm`). :class:`~.truth.GroundTruth` and the ``sim_truth`` socket method
-expose the true state for tests and benchmarks only.
+A LoCoBot-class mobile manipulator (:mod:`.robot_model`: differential base,
+pan/tilt head with a D435-like RGB-D camera, WidowX-250-like 5-DOF arm with a
+parallel gripper) in a generated home (:mod:`.world_spec` describes it as
+plain data, :mod:`.world_build` builds it), behind the same Camera, Base, Head
+and Arm interfaces as the real drivers (:mod:`.camera`, :mod:`.base`,
+:mod:`.head`, :mod:`.arm`).
+
+Where to start:
+
+* :class:`SimProvider` — the driver the registry loads; ``clock()`` is the
+  lockstep :class:`~.sim_clock.SimClock` (the control loop's sleeping steps
+  physics), ``create(kind, clock)`` builds devices, ``rpc_methods()`` offers
+  ``sim_truth``, ``groundtruth_source()`` feeds perception's
+  ``sim_groundtruth`` backend, ``describe()`` says what is simulated.
+* :class:`~.truth.GroundTruth` — true poses and contacts, for tests and
+  benchmarks only.
+* :func:`~.snapshot.write_snapshot` — colour, depth and top-down pictures.
+
+Settings come from the ``[sim]`` config section (:mod:`.params`), including
+the fault knobs that reproduce what broke the original robot's navigation.
+
+Threading: pybullet is not thread-safe, so one re-entrant lock
+(``Simulation.lock``) is held around every pybullet call — each physics step
+the clock takes, and every query, command and render the devices make. The
+camera renders on its reader's thread, never the control loop's.
 
 Needs the ``sim`` extra: ``pip install 'fetchd[sim]'`` (pybullet, scikit-image,
 matplotlib — the last two ship the face photos).
