@@ -91,3 +91,35 @@ def test_a_closed_simulation_still_lets_time_pass_but_not_physics():
     clock.sleep_until(1.0)
     assert clock.now() >= 1.0
     assert clock.wait_until(2.0) is False
+
+
+def test_pace_to_reader_holds_time_for_a_slow_reader(sim):
+    """With pacing on, sim time waits at each frame time for the reader: no frame is skipped."""
+    import numpy as np
+    camera = SimCamera(sim, sim.clock)
+    camera.open()
+    assert camera.pace_to_reader(True) is True
+    got, errors = [], []
+
+    def slow_reader():
+        rng = np.random.default_rng(0)
+        try:
+            for _ in range(8):
+                frame = camera.read(2.0)
+                got.append((frame.stamp, sim.clock.now()))
+                np.linalg.svd(rng.standard_normal((200, 200)))   # perception's work, in wall time
+        except Exception as exc:  # surfaced by the assertion below
+            errors.append(exc)
+        finally:
+            camera.pace_to_reader(False)
+
+    sim.clock.sleep_until(0.0)
+    worker = threading.Thread(target=slow_reader)
+    worker.start()
+    while worker.is_alive() and sim.clock.now() < 5.0:
+        sim.clock.sleep_until(sim.clock.now() + 0.02)
+    worker.join(timeout=30.0)
+    assert not errors, errors
+    stamps = [s for s, _ in got]
+    assert stamps == pytest.approx([math.ceil(k * 0.2 * 240 - 1e-6) / 240 for k in range(8)], abs=1e-9)
+    assert all(now - stamp < 0.2 + 2 * sim.clock.dt for stamp, now in got[:-1])
