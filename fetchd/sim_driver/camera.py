@@ -10,6 +10,10 @@
   exactly the first physics step at or after the frame time, whatever the
   threads do, and the stamp is that step's time. Frames are rendered lazily:
   a reader that falls behind gets the next frame, not a backlog.
+* ``pace_to_reader(True)`` (the perception worker's choice on a lockstep
+  clock) keeps a hold at the frame time after the last one served, so sim
+  time waits for the reader and no frame is skipped however slow perception
+  is in wall time; without it a slow reader gets the next frame due.
 * ``camera_pose`` comes from the head's *measured* joint angles
   (:func:`~.robot_model.camera_in_base`); the render itself uses the camera
   link's true pose, so the two differ only by what a real robot's would.
