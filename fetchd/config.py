@@ -282,6 +282,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "sighting_bonus": Field(10.0, number(1.0, 1e6), "score multiplier of frontiers near the last target sighting"),
         "astar_max_expansions": Field(50000, integer(1, 100_000_000), "A* gives up after expanding this many cells"),
         "robot_radius": Field(0.2, number(0.0, 5.0), "obstacles are inflated by this clearance radius (m) before planning"),
+        "path_clearance": Field(0.05, number(0.0, 1.0), "extra clearance (m) planned paths keep beyond robot_radius, so the reactive corridor does not graze what a path passes"),
         "waypoint_spacing": Field(1.0, number(0.05, 100.0), "planned paths are simplified to about one waypoint per this many metres"),
         "waypoint_tolerance": Field(0.15, number(0.01, 10.0), "a waypoint counts as reached within this distance (m)"),
         "heading_gain": Field(1.5, number(0.0, 100.0, lo_open=True), "proportional gain from heading error (rad) to angular speed (rad/s)"),

@@ -278,7 +278,14 @@ def _events(args: argparse.Namespace, ctl: Ctl) -> int:
 
 # ---------------------------------------------------------------- main
 
+#: fetchd's own subcommand modules beyond the core (imported, so no reinstall is needed)
+BUILTIN_EXTENSIONS = ("fetchd.cli.nav_cmd", "fetchd.cli.faces_cmd")
+
+
 def _load_plugins(err: TextIO) -> None:
+    import importlib
+    for name in BUILTIN_EXTENSIONS:
+        importlib.import_module(name)
     try:
         eps = metadata.entry_points(group=ENTRY_POINT_GROUP)
     except Exception as exc:  # a broken environment must not break the built-ins

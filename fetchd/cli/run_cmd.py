@@ -7,6 +7,7 @@ import logging
 import signal
 import sys
 import threading
+from pathlib import Path
 
 from .. import config as config_mod
 from ..drivers import registry
@@ -21,6 +22,10 @@ def _run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--driver", metavar="NAME", help="use this driver for every device")
     p.add_argument("--socket", metavar="PATH", help="Unix socket path (overrides daemon.socket)")
     p.add_argument("--log-level", choices=config_mod.LOG_LEVELS, help="override daemon.log_level")
+    p.add_argument("--state-dir", metavar="DIR", help="override daemon.state_dir (map pictures go here)")
+    p.add_argument("--world", help="simulator world: home-1 or random (overrides sim.world)")
+    p.add_argument("--seed", type=int, help="simulator seed for --world random (overrides sim.seed)")
+    p.add_argument("--nav", choices=("mapped", "vision"), help="navigation mode (overrides navigation.mode)")
 
 
 def overrides_from_args(args: argparse.Namespace) -> dict:
@@ -32,6 +37,14 @@ def overrides_from_args(args: argparse.Namespace) -> dict:
         over.setdefault("daemon", {})["socket"] = args.socket
     if getattr(args, "log_level", None):
         over.setdefault("daemon", {})["log_level"] = args.log_level
+    if getattr(args, "state_dir", None):
+        over.setdefault("daemon", {})["state_dir"] = str(Path(args.state_dir).resolve())
+    if getattr(args, "world", None):
+        over.setdefault("sim", {})["world"] = args.world
+    if getattr(args, "seed", None) is not None:
+        over.setdefault("sim", {})["seed"] = args.seed
+    if getattr(args, "nav", None):
+        over.setdefault("navigation", {})["mode"] = args.nav
     return over
 
 

@@ -41,9 +41,15 @@ class Swept:
 
 
 def traversable(grid: OccupancyGrid, swept: Swept) -> np.ndarray:
-    """Cells the robot's centre may occupy: known free (or swept) and clear of inflated obstacles."""
+    """Cells the robot's centre may occupy: known free (or swept) and clear of inflated obstacles.
+
+    Obstacles grow by ``robot_radius + path_clearance``: a shortest path hugs the
+    inflated edge, and without the extra clearance the reactive corridor (the
+    robot's width plus a small margin) would graze every door frame it passes.
+    """
     free = grid.free() | swept.mask
-    return free & ~grid.inflated()
+    radius = float(grid.cfg["robot_radius"]) + float(grid.cfg["path_clearance"])
+    return free & ~grid.inflated(radius)
 
 
 def plan_route(grid: OccupancyGrid, swept: Swept, start: tuple[float, float],

@@ -11,9 +11,10 @@
   threads do, and the stamp is that step's time. Frames are rendered lazily:
   a reader that falls behind gets the next frame, not a backlog.
 * ``pace_to_reader(True)`` (the perception worker's choice on a lockstep
-  clock) keeps a hold at the frame time after the last one served, so sim
-  time waits for the reader and no frame is skipped however slow perception
-  is in wall time; without it a slow reader gets the next frame due.
+  clock) holds sim time from a frame's delivery until the reader asks for the
+  next one, so whatever runs on the frame (detection, mapping, planning) takes
+  no sim time, no frame is skipped however slow perception is in wall time,
+  and runs repeat; without it a slow reader gets the next frame due.
 * ``camera_pose`` comes from the head's *measured* joint angles
   (:func:`~.robot_model.camera_in_base`); the render itself uses the camera
   link's true pose, so the two differ only by what a real robot's would.
@@ -135,21 +136,28 @@ class SimCamera(SimDevice, Camera):
         self._close_common()
 
     def pace_to_reader(self, enable: bool) -> bool:
-        """Hold sim time at the next frame time until ``read`` takes it (see Camera.pace_to_reader)."""
+        """Freeze sim time from each frame's delivery until the reader asks for the next one.
+
+        With this on, whatever the reader does with a frame (detection, mapping,
+        planning) takes no sim time, so a lockstep run is deterministic and the
+        robot's decisions do not depend on how fast the host is; the
+        ``camera_latency_ms`` knob is how latency is modelled instead.
+        """
         self._paced = bool(enable)
-        if not self._paced and self._pending_hold is not None:
-            self.clock.release_hold(self._pending_hold)
-            self._pending_hold = None
+        if not self._paced:
+            self._release_reader_hold()
         return True
 
-    def _advance_pending(self, t: float) -> None:
-        """Frame time ``t`` has been served (captured or dropped): hold the one after it instead."""
+    def _release_reader_hold(self) -> None:
         if self._pending_hold is not None:
             self.clock.release_hold(self._pending_hold)
             self._pending_hold = None
+
+    def _deliver(self, frame: RGBDFrame) -> RGBDFrame:
         if self._paced:
-            self._pending_hold = t + self._period
+            self._pending_hold = self.clock.now()
             self.clock.add_hold(self._pending_hold)
+        return frame
 
     # -- reading -------------------------------------------------------------------------
     def read(self, timeout: float) -> RGBDFrame:
@@ -157,11 +165,12 @@ class SimCamera(SimDevice, Camera):
             raise DriverError(f"sim camera: timeout must be a finite number >= 0, got {timeout!r}")
         with self._read_lock:
             self._require_open()
+            self._release_reader_hold()  # the reader is done with the previous frame
             give_up = self.clock.now() + timeout
             while True:
                 now = self.clock.now()
                 if self._queue and self._queue[0][0] <= now + 1e-9:
-                    return self._queue.popleft()[1]
+                    return self._deliver(self._queue.popleft()[1])
                 self._next_k = max(self._next_k, math.ceil(now / self._period - 1e-9))
                 capture_at = self._next_k * self._period
                 deliver_at = self._queue[0][0] if self._queue else math.inf
@@ -177,7 +186,6 @@ class SimCamera(SimDevice, Camera):
                 if self._drop():
                     if not self.clock.wait_until(capture_at):
                         raise DriverTimeout("sim camera: the sim clock stopped advancing")
-                    self._advance_pending(capture_at)
                     continue
                 frame = self._capture_at(capture_at)
                 self._queue.append((frame.stamp + self._latency, frame))
@@ -194,9 +202,7 @@ class SimCamera(SimDevice, Camera):
         try:
             if not self.clock.wait_until(t):
                 raise DriverTimeout("sim camera: the sim clock stopped advancing")
-            frame = self._render()
-            self._advance_pending(t)
-            return frame
+            return self._render()
         finally:
             self.clock.release_hold(t)
 
