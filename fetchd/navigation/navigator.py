@@ -47,6 +47,9 @@ log = logging.getLogger(__name__)
 
 #: head tilt while navigating: low enough to see objects on the floor ahead
 NAV_TILT = -0.35
+#: head tilt once the target is near, so an object on the floor stays in view down to the standoff
+NEAR_TILT = -0.75
+NEAR_RANGE = 1.2
 #: how often (cycles) exploration re-chooses its frontier while following
 REPLAN_EVERY = 25
 #: creeping speed for the last centimetres of an approach (m/s)
@@ -76,6 +79,7 @@ class Job:
     last_theta: float | None = None
     cycles: int = 0
     recover_until: float = -1.0
+    tilt: float = NAV_TILT
     reactive_stops: int = 0
     goal_frontier: tuple[float, float] | None = None
     history: list[str] = field(default_factory=list)
@@ -98,6 +102,9 @@ class Navigator:
         self.events = events
         self.clock = robot.clock
         self.map_dir = Path(map_dir)
+        # the controllers aim inside the standoff, so estimation error still ends within it
+        self._aim_config = {**config, "navigation": {
+            **self.cfg, "standoff": float(self.cfg["standoff"]) - float(self.cfg["standoff_margin"])}}
         start = robot.odometry.pose
         self.grid = OccupancyGrid(config, origin=start)
         self.swept = Swept(self.grid, float(self.cfg["robot_radius"]))
@@ -162,8 +169,8 @@ class Navigator:
             raise NavigationError(f"navigation mode {mode!r}: must be 'mapped' or 'vision'")
         with self._lock:
             self._begin(Job("approach", mode, target=target))
-            self._approach = Approach(self.config)
-            self._vision = VisionNavigator(self.config) if mode == "vision" else None
+            self._approach = Approach(self._aim_config)
+            self._vision = VisionNavigator(self._aim_config) if mode == "vision" else None
             return self.status()
 
     def cancel(self) -> dict:
@@ -249,6 +256,8 @@ class Navigator:
 
     def _decide(self, job: Job, frame: RGBDFrame, detections, pose: Pose2D) -> Command:
         now = self.clock.now()
+        if job.kind == "approach":
+            self._aim_head(job, pose)
         if now < job.recover_until:
             return Command("drive", BACKUP_SPEED, 0.0, float(self.cfg["command_duration"]),
                            "backing away from an obstacle too near to map")
@@ -394,7 +403,7 @@ class Navigator:
             return stop("stop", "no target estimate")
         bearing = wrap_angle(math.atan2(goal[1] - pose.y, goal[0] - pose.x) - pose.theta)
         distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
-        standoff = float(self.cfg["standoff"])
+        standoff = float(self._aim_config["navigation"]["standoff"])
         if distance <= standoff:
             return stop("reached", f"target within the {standoff:g} m standoff")
         if clearance < min(float(self.cfg["reactive_stop_dist"]), distance - standoff):
@@ -403,6 +412,16 @@ class Navigator:
         linear = CREEP_SPEED if abs(bearing) < 0.3 else 0.0
         return Command("drive", linear, angular, float(self.cfg["command_duration"]),
                        f"closing in: {distance:.2f} m to the target")
+
+    def _aim_head(self, job: Job, pose: Pose2D) -> None:
+        """Look further down once the target is near (it would leave the bottom of the image)."""
+        best = self.perception.tracker.best(job.target)
+        near = best is not None and math.hypot(best.position[0] - pose.x,
+                                               best.position[1] - pose.y) < NEAR_RANGE
+        tilt = NEAR_TILT if near else NAV_TILT
+        if tilt != job.tilt:
+            job.tilt = tilt
+            self.robot.move_head(0.0, tilt, None, source="nav")
 
     def _sighting(self, target: str, frame: RGBDFrame, detections, pose: Pose2D) -> Sighting | None:
         ours = [d for d in detections if d.class_name == target]

@@ -50,7 +50,8 @@ def forward_clearance(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[floa
     base = m[:3, :3] @ pts + m[:3, 3:4]
     half = float(cfg["robot_radius"]) + float(cfg["reactive_corridor_margin"])
     band = (base[2] >= float(cfg["obstacle_min_z"])) & (base[2] <= float(cfg["obstacle_max_z"]))
-    ahead = (base[0] > 0.0) & (np.abs(base[1]) <= half) & band
+    # points over the robot's own footprint are the robot (its arm, with the head tilted down)
+    ahead = (base[0] > float(cfg["robot_radius"])) & (np.abs(base[1]) <= half) & band
     if not ahead.any():
         return Clearance(math.inf, False, 0)
     dist = float(base[0][ahead].min())

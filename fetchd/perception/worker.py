@@ -102,7 +102,9 @@ class PerceptionWorker:
             self.latest = frame
             self.frames += 1
         detections = None
-        if self.detector is not None and frame.stamp >= self._next_detect:
+        # a tenth of a period of slack: frame stamps land on physics steps or sensor ticks,
+        # so "one period later" may come a hair early and must not skip that frame
+        if self.detector is not None and frame.stamp >= self._next_detect - 0.1 * self._period:
             self._next_detect = frame.stamp + self._period
             detections = self._detect(frame)
         for fn in self._listeners:
