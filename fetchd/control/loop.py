@@ -100,3 +100,10 @@ class ControlLoop:
     @property
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def dead(self) -> bool:
+        """True once the loop ended without being asked to (a tick raised, or its thread died)."""
+        if self.error is not None:
+            return True
+        return self._thread is not None and not self._thread.is_alive() and not self._stop.is_set()

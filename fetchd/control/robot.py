@@ -65,6 +65,12 @@ class Robot:
         self.tick_hooks: list[Callable[[float], None]] = []
         #: extra blocks for ``status`` (name -> callable returning a dict), e.g. perception
         self.status_extras: dict[str, Callable[[], dict]] = {}
+        #: called by stop() and estop(): whatever commands motion on its own (the navigator)
+        #: must stand down too, or it would drive again on its next cycle
+        self.stop_hooks: list[Callable[[], None]] = []
+        # held from "compute the output" to "send it", and by estop/stall from "latch" to
+        # "stop every driver", so a latch can never be overtaken by a stale command
+        self._send_lock = threading.Lock()
 
     # -- lifecycle ----------------------------------------------------------------
     def start(self) -> None:
@@ -80,7 +86,7 @@ class Robot:
     def shutdown(self) -> None:
         """Command zero, stop the loop and watchdog. Drivers are closed by the owner."""
         self._stopping = True
-        self.safety.stop()
+        self.stop()
         self._set_state("stopping", "shutting down")
         self.watchdog.stop()
         self.loop.stop()
@@ -95,8 +101,7 @@ class Robot:
     def drive(self, linear: float, angular: float, duration: float | None = None,
               source: str = "rpc") -> dict:
         """Validate and start a timed base motion; raises CommandRejected with the reason."""
-        if not self.loop.first_tick.is_set() or self._stopping:
-            raise CommandRejected(f"the robot is not accepting motion (state {self._state})")
+        self._check_accepting()
         cmd = self.safety.submit(linear, angular, duration, self.clock.now(), source)
         return {"linear": cmd.linear, "angular": cmd.angular, "deadline": cmd.deadline,
                 "duration": cmd.deadline - self.clock.now()}
@@ -122,24 +127,48 @@ class Robot:
 
     def _put_joints(self, device: str, targets: dict, duration: float | None, source: str) -> dict:
         duration = self.joints.check_duration(duration)
-        if not self.loop.first_tick.is_set() or self._stopping:
-            raise CommandRejected(f"the robot is not accepting motion (state {self._state})")
+        self._check_accepting()
         self.safety.check_can_move()
         cmd = self.joints.put(device, targets, self.clock.now() + duration, source)
         return {"device": device, "targets": cmd.targets, "deadline": cmd.deadline}
 
+    def _check_accepting(self) -> None:
+        if not self.loop.first_tick.is_set() or self._stopping:
+            raise CommandRejected(f"the robot is not accepting motion (state {self._state})")
+        if self.loop.dead:
+            raise CommandRejected(f"the control loop is not running ({self.loop.error}); "
+                                  f"restart fetchd")
+
+    def stop_base(self) -> None:
+        """Zero the base from the next tick; head and arm commands carry on (the navigator's stop)."""
+        self.safety.stop()
+
     def stop(self) -> None:
+        """Stop everything that moves, including jobs that command motion on their own."""
         self.safety.stop()
         self.joints.clear()
+        self._run_stop_hooks()
 
     def estop(self, reason: str = "e-stop requested") -> None:
-        self.safety.estop(reason)
-        self.joints.clear()
-        self.drivers.stop_all()
+        with self._send_lock:
+            self.safety.estop(reason)
+            self.joints.clear()
+            self.drivers.stop_all()
+        self._run_stop_hooks()
         self.events.publish("estop", latched=True, reason=reason)
         self._set_state("estop", reason)
 
+    def _run_stop_hooks(self) -> None:
+        for hook in list(self.stop_hooks):
+            try:
+                hook()
+            except Exception:
+                log.exception("stop hook failed")
+
     def reset_estop(self) -> None:
+        if self.loop.dead:
+            raise CommandRejected(f"cannot reset: the control loop is not running "
+                                  f"({self.loop.error}); restart fetchd")
         faulty = [f"{k} is {h.state.value} ({h.reason})" for k, h in self._health.items()
                   if h.state is HealthState.FAULT]
         self.safety.reset("; ".join(faulty) if faulty else None)
@@ -184,16 +213,21 @@ class Robot:
         if now >= self._next_health:
             self._next_health = now + self._health_period
             self._poll_health()
-        v, w = self.safety.output(now, dt)
-        cmd = self.safety.active(now)
-        deadline = now + 2 * self.loop.period
-        if cmd is not None:
-            deadline = min(deadline, cmd.deadline)
-        try:
-            self.drivers["base"].set_velocity(v, w, deadline)
-            self._output = (v, w)
-        except Exception as exc:
-            self._fault("base", f"command failed: {exc}")
+        with self._send_lock:
+            v, w = self.safety.output(now, dt)
+            cmd = self.safety.active(now)
+            deadline = now + 2 * self.loop.period
+            if cmd is not None:
+                deadline = min(deadline, cmd.deadline)
+            try:
+                self.drivers["base"].set_velocity(v, w, deadline)
+                self._output = (v, w)
+            except Exception as exc:
+                failure = f"command failed: {exc}"
+            else:
+                failure = None
+        if failure:
+            self._fault("base", failure)
         self._forward_joints(now)
         self._update_state(now)
         for hook in self.tick_hooks:
@@ -252,9 +286,13 @@ class Robot:
             self.events.publish("fault", device=device, reason=reason)
 
     def _on_stall(self, silent: float) -> None:
-        self.drivers.stop_all()
         reason = f"control loop stalled: no tick for {silent * 1000:.0f} ms"
-        if self.safety.fault(f"loop: {reason}"):
+        # no _send_lock here: a loop stuck inside a tick may hold it; the latch comes first,
+        # so even a tick that resumes afterwards computes zero
+        new = self.safety.fault(f"loop: {reason}")
+        self.drivers.stop_all()
+        self._run_stop_hooks()
+        if new:
             self.events.publish("fault", device="loop", reason=reason)
         self._set_state("fault", reason)
 

@@ -1,8 +1,10 @@
 """The stall watchdog: stop every driver if the control loop stops ticking.
 
-It runs on its own thread and measures time on its own (wall, monotonic)
-clock, never the loop's clock: in the simulator the loop's clock *is* the loop,
-so a hung loop would also freeze a watchdog that read it. The loop calls
+It runs on its own thread and measures time on the clock it is given: the
+wall (monotonic) clock on the robot, where the world moves whether or not the
+loop ticks; the lockstep clock in the simulator, where the loop *is* the world
+(a paused loop pauses physics, so only sim time passing without ticks is a
+stall, and a frame hold or a slow render is not). The loop calls
 ``kick()`` every tick; if no kick arrives for ``timeout`` seconds the watchdog
 calls ``on_stall`` once per stall episode (the daemon stops all drivers and
 latches a fault). ``check()`` is the whole decision and is what tests call with

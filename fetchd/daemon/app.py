@@ -90,6 +90,7 @@ class Daemon:
         self.navigator = Navigator(self.config, self.robot, self.perception, self.poses, self.events,
                                    Path(self.config["daemon"]["state_dir"]) / "maps")
         self.navigator.start()
+        self.robot.stop_hooks.append(self.navigator.cancel)
         self.robot.status_extras["navigation"] = self.navigator.status
         register_navigation(self.methods, self.navigator, self._detector_names)
         for name, func in self.drivers.rpc_methods().items():

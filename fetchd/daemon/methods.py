@@ -317,7 +317,7 @@ def robot_methods(robot: Any, table: MethodTable | None = None) -> MethodTable:
     table.register("estop", estop, [
         Param("reason", "string", required=False, default="estop requested over RPC",
               max=200, doc="why (shown in status)")],
-        doc="latch the emergency stop until reset_estop")
+        doc="latch the emergency stop until reset_estop", blocking=False)
     table.register("reset_estop", reset_estop, [], doc="release a latched e-stop")
     table.register("ping", lambda p: {"pong": True, "uptime_s": time.monotonic() - started},
                    [], doc="liveness check", blocking=False)

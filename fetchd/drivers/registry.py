@@ -16,6 +16,7 @@ A third party adds a driver without touching fetchd::
 from __future__ import annotations
 
 import importlib
+import logging
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from importlib import metadata
@@ -26,6 +27,8 @@ from ..errors import DriverUnavailable
 from .interfaces import DEVICE_KINDS, INTERFACES, Device
 
 ENTRY_POINT_GROUP = "fetchd.drivers"
+
+log = logging.getLogger(__name__)
 
 
 class DriverProvider(ABC):
@@ -191,23 +194,29 @@ class DriverSet:
                 device.close()
             raise
 
-    def stop_all(self) -> None:
-        """Stop every device; one failing stop must not prevent the others."""
-        for device in self.devices.values():
+    def stop_all(self) -> list[str]:
+        """Stop every device; one failing stop must not prevent the others. Returns the failures."""
+        failed = []
+        for kind, device in self.devices.items():
             try:
                 device.stop()
             except Exception:
-                pass
+                log.exception("stopping the %s failed", kind)
+                failed.append(kind)
+        return failed
 
     def close(self) -> None:
         self.stop_all()
-        for device in self.devices.values():
-            device.close()
+        for kind, device in self.devices.items():
+            try:
+                device.close()
+            except Exception:
+                log.exception("closing the %s failed", kind)
         for provider in self.providers.values():
             try:
                 provider.close()
             except Exception:
-                pass
+                log.exception("closing driver %s failed", type(provider).__name__)
 
     def rpc_methods(self) -> dict[str, Callable[[dict], Any]]:
         methods: dict[str, Callable[[dict], Any]] = {}

@@ -138,7 +138,7 @@ class Navigator:
                 raise NavigationError(f"no exploration to {action}")
             elif action == "pause":
                 job.paused = True
-                self.robot.stop()
+                self.robot.stop_base()
             elif action == "resume":
                 job.paused = False
             elif action == "cancel":
@@ -197,18 +197,20 @@ class Navigator:
 
     # -- frames ----------------------------------------------------------------------
     def _on_frame(self, frame: RGBDFrame, detections=None) -> None:
+        """Perception's frame listener; ``detections`` is None when the detector skipped the frame."""
         if not self.clock.realtime:
             # lockstep: decide on this frame before sim time moves on (the camera holds it)
-            self.cycle(frame, detections or ())
+            self._safe_cycle(frame, detections)
             return
         with self._frame_ready:
             self._frame = frame
-            if detections is not None:
-                self._detections = tuple(detections)
+            self._detections = detections
             self._frame_ready.notify_all()
 
     def start(self) -> None:
-        if self._thread is None:
+        """On a wall clock, cycles run on the navigator's own thread; in lockstep they run inline
+        on the perception thread (see _on_frame), so no thread is needed."""
+        if self._thread is None and self.clock.realtime:
             self._thread = threading.Thread(target=self._run, name="fetchd-navigator", daemon=True)
             self._thread.start()
 
@@ -226,18 +228,23 @@ class Navigator:
                     self._frame_ready.wait(0.5)
                 frame, self._frame = self._frame, None
                 detections = self._detections
-            if frame is None:
-                continue
-            try:
-                self.cycle(frame, detections)
-            except Exception as exc:
-                log.exception("navigation cycle failed")
-                with self._lock:
-                    if self._job is not None:
-                        self._finish("failed", f"navigation error: {type(exc).__name__}: {exc}")
+            if frame is not None:
+                self._safe_cycle(frame, detections)
+
+    def _safe_cycle(self, frame: RGBDFrame, detections) -> None:
+        """A cycle whose failure ends the job (with its event) instead of leaving it half-alive."""
+        try:
+            self.cycle(frame, detections or ())
+        except Exception as exc:
+            log.exception("navigation cycle failed")
+            with self._lock:
+                if self._job is not None:
+                    self._finish("failed", f"navigation error: {type(exc).__name__}: {exc}")
 
     # -- one cycle (navigator thread; tests call it directly) ---------------------------
     def cycle(self, frame: RGBDFrame, detections=()) -> None:
+        if self._stop.is_set():
+            return
         t0 = time.perf_counter()
         try:
             capture_pose = self.poses.pose_at(frame.stamp)
@@ -313,12 +320,13 @@ class Navigator:
     def _next_frontier(self, job: Job, pose: Pose2D, now: float,
                        sighting_xy: tuple[float, float] | None) -> Command:
         free = self.grid.free() | self.swept.mask
+        blocked = ~traversable(self.grid, self.swept)
         self.report = find_frontiers(free, self.grid.unknown() & ~self.swept.mask, self.grid.occupied(),
                                      self.grid.world_to_cell(pose.x, pose.y), self.config,
                                      cell_to_world=self.grid.cell_to_world, blacklist=self.blacklist,
                                      sighting=sighting_xy)
         for frontier in self.report.frontiers:
-            route = plan_route(self.grid, self.swept, (pose.x, pose.y), frontier.goal)
+            route = plan_route(self.grid, self.swept, (pose.x, pose.y), frontier.goal, blocked=blocked)
             if route.ok:
                 job.goal_frontier = frontier.goal
                 self.path = route.waypoints
@@ -349,13 +357,13 @@ class Navigator:
     def _mapped_approach(self, job: Job, frame: RGBDFrame, sighting: Sighting | None,
                          pose: Pose2D, now: float) -> Command:
         approach = self._approach
-        confirmed = self.perception.tracker.best(job.target)
+        confirmed = self.perception.best(job.target)
         if confirmed is None and approach.state == "idle":
             seen = sighting.world if sighting is not None else None
             return self._explore(job, pose, now, forward_clearance(frame, self.config).distance, seen)
         if job.phase in ("scan", "explore"):
             job.phase = "approach"
-            self.robot.stop()
+            self.robot.stop_base()
         cmd = approach.update(now, pose, sighting)
         if cmd.kind == "plan":
             route = plan_route(self.grid, self.swept, (pose.x, pose.y), cmd.goal,
@@ -415,7 +423,7 @@ class Navigator:
 
     def _aim_head(self, job: Job, pose: Pose2D) -> None:
         """Look further down once the target is near (it would leave the bottom of the image)."""
-        best = self.perception.tracker.best(job.target)
+        best = self.perception.best(job.target)
         near = best is not None and math.hypot(best.position[0] - pose.x,
                                                best.position[1] - pose.y) < NEAR_RANGE
         tilt = NEAR_TILT if near else NAV_TILT
@@ -428,7 +436,7 @@ class Navigator:
         if not ours:
             return None
         det = max(ours, key=lambda d: d.confidence)
-        best = self.perception.tracker.best(target)
+        best = self.perception.best(target)
         world = None if best is None else (best.position[0], best.position[1])
         rng = None if world is None else math.hypot(world[0] - pose.x, world[1] - pose.y)
         intr = frame.intrinsics
@@ -447,14 +455,14 @@ class Navigator:
             except CommandRejected as exc:
                 self._finish("failed", f"motion rejected: {exc}")
             return
-        self.robot.stop()
+        self.robot.stop_base()
         if cmd.reason and (not job.history or job.history[-1] != cmd.reason):
             job.history.append(cmd.reason)
             self.events.publish("navigation", state="progress", job=job.kind, note=cmd.reason)
 
     def _finish(self, result: str, reason: str) -> None:
         job, self._job = self._job, None
-        self.robot.stop()
+        self.robot.stop_base()
         self.follower.clear()
         self.blacklist.release()
         if job is None:
@@ -498,7 +506,7 @@ class Navigator:
                 "unreachable": [r.to_dict() for r in self.report.rejected_for("unreachable")],
                 "blacklisted": self.blacklist.to_list(), "last_result": self.last_result,
                 "cycle_ms": round(self.cycle_ms, 2),
+                "grid": {"size": self.grid.size, "resolution": self.grid.resolution},
                 "command": None if self.last_command is None else {
                     "kind": self.last_command.kind, "linear": self.last_command.linear,
-                    "angular": self.last_command.angular, "reason": self.last_command.reason},
-                "traversable_m2": float(traversable(self.grid, self.swept).sum()) * self.grid.resolution ** 2}
+                    "angular": self.last_command.angular, "reason": self.last_command.reason}}

@@ -53,6 +53,13 @@ def traversable(grid: OccupancyGrid, swept: Swept) -> np.ndarray:
 
 
 def plan_route(grid: OccupancyGrid, swept: Swept, start: tuple[float, float],
-               goal: tuple[float, float], *, reach: float = 0.0) -> WorldPlan:
-    """Plan through known free space from world ``start`` to ``goal`` (or within ``reach`` of it)."""
-    return plan_path(grid, start, goal, grid.cfg, blocked=~traversable(grid, swept), goal_radius=reach)
+               goal: tuple[float, float], *, reach: float = 0.0,
+               blocked: np.ndarray | None = None) -> WorldPlan:
+    """Plan through known free space from world ``start`` to ``goal`` (or within ``reach`` of it).
+
+    ``blocked`` (``~traversable(grid, swept)``) may be passed in when planning to several
+    goals on the same map, so the inflation is computed once.
+    """
+    if blocked is None:
+        blocked = ~traversable(grid, swept)
+    return plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach)

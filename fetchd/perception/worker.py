@@ -4,8 +4,10 @@ It runs on its own thread, never the control loop's: ``camera.read`` blocks
 until the next frame, the detector runs at ``perception.rate_hz`` at most, and
 each detection is placed in the world with the robot pose *at the frame's
 capture stamp* from the pose buffer that the control loop fills every tick.
-Other consumers (the navigator's occupancy grid) register frame listeners,
-which must be quick (they hand the frame to their own thread).
+Other consumers (the navigator) register frame listeners, called after
+detection with the frame and its detections. On a wall clock they must be
+quick (the navigator hands the frame to its own thread); on a lockstep clock
+the navigator plans inline, while the simulated camera holds sim time.
 """
 
 from __future__ import annotations
@@ -50,6 +52,8 @@ class PerceptionWorker:
         self._lock = threading.Lock()
         self.latest: RGBDFrame | None = None
         self.latest_detections: tuple = ()
+        self._confirmed: dict = {}
+        self._confirmed_list: list[dict] = []
         self.frames = 0
         self.detections_run = 0
         self.misses = 0
@@ -96,7 +100,9 @@ class PerceptionWorker:
             self.misses += 1
             self.last_error = str(exc)
             # a broken camera must not spin this thread; wait a frame time on the daemon clock
-            self.clock.sleep_until(self.clock.now() + self._period)
+            # (passively on a lockstep clock: this thread must not take over stepping the world)
+            wait = getattr(self.clock, "wait_until", None) if not self.clock.realtime else None
+            (wait or self.clock.sleep_until)(self.clock.now() + self._period)
             return None
         with self._lock:
             self.latest = frame
@@ -118,8 +124,16 @@ class PerceptionWorker:
         t0 = time.perf_counter()
         source = frame if isinstance(self.detector, GroundTruthDetector) else frame.color
         result = self.detector.detect(source)
-        with self._lock:  # status() reads the tracker and the statistics from other threads
-            targets = self.tracker.observe(frame, result.detections, self.poses)
+        # the tracker is touched only on this thread; other threads read the snapshot below
+        targets = self.tracker.observe(frame, result.detections, self.poses)
+        confirmed = {}
+        for t in self.tracker.targets(confirmed_only=True):
+            best = confirmed.get(t.class_name)
+            if best is None or (t.n_observations, t.confidence) > (best.n_observations, best.confidence):
+                confirmed[t.class_name] = t
+        with self._lock:
+            self._confirmed = confirmed
+            self._confirmed_list = [t.to_dict() for t in self.tracker.targets(confirmed_only=True)]
             self._timings.append((time.perf_counter() - t0) * 1000.0)
             self._detect_stamps.append(frame.stamp)
             self.detections_run += 1
@@ -134,11 +148,16 @@ class PerceptionWorker:
         return tuple(result.detections)
 
     # -- queries ------------------------------------------------------------------------
+    def best(self, class_name: str):
+        """The best confirmed target of ``class_name`` as of the last detection (any thread)."""
+        with self._lock:
+            return self._confirmed.get(class_name)
+
     def status(self) -> dict:
         with self._lock:
             stamps = list(self._detect_stamps)
             timings = sorted(self._timings)
-            targets = [t.to_dict() for t in self.tracker.targets(confirmed_only=True)]
+            targets = list(self._confirmed_list)
         span = stamps[-1] - stamps[0] if len(stamps) > 1 else 0.0
         rate = (len(stamps) - 1) / span if span > 0 else 0.0
         described = (self.detector.describe() if self.detector is not None else

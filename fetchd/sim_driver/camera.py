@@ -122,6 +122,7 @@ class SimCamera(SimDevice, Camera):
         self.frames_dropped = 0
         self._paced = False
         self._pending_hold: float | None = None
+        self._hold_lock = threading.Lock()  # pace_to_reader(False) may come from another thread
 
     @property
     def intrinsics(self) -> Intrinsics:
@@ -143,20 +144,23 @@ class SimCamera(SimDevice, Camera):
         robot's decisions do not depend on how fast the host is; the
         ``camera_latency_ms`` knob is how latency is modelled instead.
         """
-        self._paced = bool(enable)
-        if not self._paced:
+        with self._hold_lock:
+            self._paced = bool(enable)
+        if not enable:
             self._release_reader_hold()
         return True
 
     def _release_reader_hold(self) -> None:
-        if self._pending_hold is not None:
-            self.clock.release_hold(self._pending_hold)
-            self._pending_hold = None
+        with self._hold_lock:
+            held, self._pending_hold = self._pending_hold, None
+        if held is not None:
+            self.clock.release_hold(held)
 
     def _deliver(self, frame: RGBDFrame) -> RGBDFrame:
-        if self._paced:
-            self._pending_hold = self.clock.now()
-            self.clock.add_hold(self._pending_hold)
+        with self._hold_lock:
+            if self._paced and self._pending_hold is None:
+                self._pending_hold = self.clock.now()
+                self.clock.add_hold(self._pending_hold)
         return frame
 
     # -- reading -------------------------------------------------------------------------

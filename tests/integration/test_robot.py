@@ -153,3 +153,23 @@ def test_joint_command_lapses_and_estop_freezes_the_head():
     assert robot.drivers["head"].state().pan == pytest.approx(pan_at_estop, abs=1e-6)
     with pytest.raises(CommandRejected, match="e-stop is latched"):
         robot.move_head(0.0, 0.0)
+
+
+def test_a_dead_loop_refuses_commands_and_reset():
+    robot, clock, _ = make_robot()
+    robot.loop.error = RuntimeError("tick raised")
+    with pytest.raises(CommandRejected, match="control loop is not running"):
+        robot.drive(0.1, 0.0, 0.2)
+    with pytest.raises(CommandRejected, match="cannot reset"):
+        robot.reset_estop()
+
+
+def test_stop_and_estop_run_the_stop_hooks():
+    robot, clock, _ = make_robot()
+    calls = []
+    robot.stop_hooks.append(lambda: calls.append("hook"))
+    robot.stop_base()
+    assert calls == []           # the navigator's own stop does not cancel itself
+    robot.stop()
+    robot.estop("test")
+    assert calls == ["hook", "hook"]
