@@ -60,6 +60,11 @@ BACKUP_SPEED = -0.1
 BACKUP_TIME = 2.0
 #: reactive stops on the way to one frontier before it is blacklisted
 MAX_REACTIVE_STOPS = 3
+#: the final creep fails when it gains less than this (m) in this long (s)
+CREEP_PROGRESS = 0.02
+CREEP_TIMEOUT = 15.0
+#: times an approach that lost sight of its target restarts from perception's estimate
+MAX_APPROACH_RESTARTS = 3
 
 
 class NavigationError(FetchdError):
@@ -81,6 +86,9 @@ class Job:
     recover_until: float = -1.0
     tilt: float = NAV_TILT
     reactive_stops: int = 0
+    restarts: int = 0
+    creep_best: float | None = None
+    creep_since: float = 0.0
     goal_frontier: tuple[float, float] | None = None
     history: list[str] = field(default_factory=list)
 
@@ -263,7 +271,9 @@ class Navigator:
 
     def _decide(self, job: Job, frame: RGBDFrame, detections, pose: Pose2D) -> Command:
         now = self.clock.now()
-        if job.kind == "approach":
+        if job.kind == "approach" and job.mode == "vision":
+            # vision mode steers by the image alone: keep the target in it down to the standoff
+            # (the mapped approach closes the last metre on its map estimate instead)
             self._aim_head(job, pose)
         if now < job.recover_until:
             return Command("drive", BACKUP_SPEED, 0.0, float(self.cfg["command_duration"]),
@@ -365,6 +375,16 @@ class Navigator:
             job.phase = "approach"
             self.robot.stop_base()
         cmd = approach.update(now, pose, sighting)
+        if cmd.kind == "failed" and confirmed is not None and job.restarts < MAX_APPROACH_RESTARTS:
+            # out of view for a while (the path turned away from it), but perception still
+            # holds a confirmed estimate: start the approach again from that estimate
+            job.restarts += 1
+            log.info("navigation: %s; restarting the approach from the estimate (%d of %d)",
+                     cmd.reason, job.restarts, MAX_APPROACH_RESTARTS)
+            self._approach = approach = Approach(self._aim_config)
+            # a centred sighting at the estimate makes the fresh approach plan to it now
+            cmd = approach.update(now, pose, Sighting(now, 0.0, 0.0, 1.0,
+                                                      (confirmed.position[0], confirmed.position[1])))
         if cmd.kind == "plan":
             route = plan_route(self.grid, self.swept, (pose.x, pose.y), cmd.goal,
                                reach=float(self.cfg["standoff"]) + 0.35)
@@ -385,7 +405,7 @@ class Navigator:
                 return fcmd
             if fcmd.kind == "replan":
                 return stop("stop", fcmd.reason)
-            return self._creep(pose, approach.goal, clearance)
+            return self._creep(job, pose, approach.goal, clearance, now)
         return cmd
 
     def _follow(self, now: float, pose: Pose2D, clearance: float) -> Command:
@@ -405,8 +425,12 @@ class Navigator:
                                   f"then replanning")
         return cmd
 
-    def _creep(self, pose: Pose2D, goal, clearance: float) -> Command:
-        """The path ends short of the target (its cell is an obstacle): inch up to the standoff."""
+    def _creep(self, job: Job, pose: Pose2D, goal, clearance: float, now: float) -> Command:
+        """The path ends short of the target (its cell is an obstacle): inch up to the standoff.
+
+        Gives up (failed) when the distance has not shrunk by CREEP_PROGRESS within
+        CREEP_TIMEOUT: the target stands where the base cannot get near enough.
+        """
         if goal is None:
             return stop("stop", "no target estimate")
         bearing = wrap_angle(math.atan2(goal[1] - pose.y, goal[0] - pose.x) - pose.theta)
@@ -414,6 +438,11 @@ class Navigator:
         standoff = float(self._aim_config["navigation"]["standoff"])
         if distance <= standoff:
             return stop("reached", f"target within the {standoff:g} m standoff")
+        if job.creep_best is None or distance < job.creep_best - CREEP_PROGRESS:
+            job.creep_best, job.creep_since = distance, now
+        elif now - job.creep_since > CREEP_TIMEOUT:
+            return stop("failed", f"mapped mode: cannot get closer than {distance:.2f} m to the "
+                                  f"target (standoff {float(self.cfg['standoff']):g} m)")
         if clearance < min(float(self.cfg["reactive_stop_dist"]), distance - standoff):
             return stop("stop", f"obstacle {clearance:.2f} m ahead while closing in")
         angular = max(-0.5, min(0.5, float(self.cfg["heading_gain"]) * bearing))

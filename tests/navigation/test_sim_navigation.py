@@ -56,6 +56,7 @@ def test_mapped_mode_reaches_the_banana_in_home_1():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)
 def test_mapped_mode_explores_into_another_room_and_reaches_the_bottle():
     result, distance = run_approach("bottle")
     assert result["result"] == "reached", result["reason"]
@@ -63,6 +64,7 @@ def test_mapped_mode_explores_into_another_room_and_reaches_the_bottle():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)
 def test_vision_mode_reaches_a_visible_target():
     result, distance = run_approach("banana", mode="vision")
     assert result["result"] == "reached", result["reason"]
@@ -70,6 +72,7 @@ def test_vision_mode_reaches_a_visible_target():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)
 def test_mapped_mode_with_realism_knobs_still_reaches_the_target():
     result, distance = run_approach("banana", sim={"camera_latency_ms": 150.0, "misregistration_px": 4,
                                                   "odom_scale_error": 0.03,
