@@ -15,6 +15,7 @@ import logging
 from typing import Any, Mapping
 
 from ..drivers.registry import DriverSet
+from ..errors import FetchdError
 from ..events import EventBus
 from ..perception.backends import make_detector
 from ..perception.pose_buffer import PoseBuffer
@@ -34,7 +35,8 @@ def start_perception(config: Mapping[str, Any], drivers: DriverSet, poses: PoseB
             log.warning("object detection is off: perception.model is empty "
                         "(get a model with `fetchd model export` and set perception.model); "
                         "camera frames still feed the map")
-            worker = PerceptionWorker(config, drivers["camera"], None, poses, events, drivers.clock)
+            worker = PerceptionWorker(config, drivers["camera"], None, poses, events, drivers.clock,
+                                      tags=_tags(config), faces=_faces(config))
             worker.start()
             return worker
         log.warning("NO YOLO MODEL CONFIGURED (perception.model is empty): using the simulator's "
@@ -46,6 +48,33 @@ def start_perception(config: Mapping[str, Any], drivers: DriverSet, poses: PoseB
                                                     cfg["perception"]["detector"] == "sim_groundtruth")
                              else None)
     log.info("perception: %s", detector.describe())
-    worker = PerceptionWorker(cfg, drivers["camera"], detector, poses, events, drivers.clock)
+    worker = PerceptionWorker(cfg, drivers["camera"], detector, poses, events, drivers.clock,
+                              tags=_tags(config), faces=_faces(config))
     worker.start()
     return worker
+
+
+def _tags(config: Mapping[str, Any]):
+    """The AprilTag detector, or None (with the reason logged) when pupil-apriltags is missing."""
+    from ..perception.tags import TagDetector
+    try:
+        return TagDetector.from_config(config)
+    except FetchdError as exc:
+        log.warning("AprilTag detection is off: %s", exc)
+        return None
+
+
+def _faces(config: Mapping[str, Any]):
+    """The face recogniser, or None when face_recognition is missing or the face set is empty."""
+    from pathlib import Path
+    face_dir = Path(config["faces"]["dir"])
+    if not face_dir.is_dir() or not any(p.is_dir() for p in face_dir.iterdir()):
+        log.info("face recognition is off: no face set at %s (add people with `fetchctl faces add`)",
+                 face_dir)
+        return None
+    try:
+        from ..perception.faces import FaceRecogniser
+        return FaceRecogniser.from_config(config)
+    except (FetchdError, ImportError) as exc:
+        log.warning("face recognition is off: %s", exc)
+        return None

@@ -36,7 +36,7 @@ class PerceptionWorker:
     """Camera → detector → tracker, on one thread, with events and a status block."""
 
     def __init__(self, config: Mapping[str, Any], camera: Camera, detector: Any, poses: PoseBuffer,
-                 events: EventBus, clock: Clock) -> None:
+                 events: EventBus, clock: Clock, *, tags: Any = None, faces: Any = None) -> None:
         sec = config["perception"]
         self.camera = camera
         self.detector = detector
@@ -44,6 +44,12 @@ class PerceptionWorker:
         self.events = events
         self.clock = clock
         self.tracker = TargetTracker.from_config(sec)
+        #: optional AprilTag detector (fetchd.perception.tags.TagDetector) and face recogniser
+        #: (fetchd.perception.faces.FaceRecogniser); each publishes its own events
+        self.tags = tags
+        self.faces = faces
+        self.tag_detections = 0
+        self.face_detections = 0
         self._period = 1.0 / float(sec["rate_hz"])
         self._next_detect = -float("inf")
         self._listeners: list[Callable[[RGBDFrame, tuple | None], None]] = []
@@ -108,11 +114,17 @@ class PerceptionWorker:
             self.latest = frame
             self.frames += 1
         detections = None
+        due = frame.stamp >= self._next_detect - 0.1 * self._period
         # a tenth of a period of slack: frame stamps land on physics steps or sensor ticks,
         # so "one period later" may come a hair early and must not skip that frame
-        if self.detector is not None and frame.stamp >= self._next_detect - 0.1 * self._period:
+        if due:
             self._next_detect = frame.stamp + self._period
-            detections = self._detect(frame)
+            if self.detector is not None:
+                detections = self._detect(frame)
+            if self.tags is not None:
+                self._detect_tags(frame)
+        if self.faces is not None:
+            self._recognise_faces(frame)
         for fn in self._listeners:
             try:
                 fn(frame, detections)
@@ -147,6 +159,17 @@ class PerceptionWorker:
                                 confirmed=bool(t and t.confirmed))
         return tuple(result.detections)
 
+    def _detect_tags(self, frame: RGBDFrame) -> None:
+        for tag in self.tags.detect_frame(frame, self.poses):
+            self.tag_detections += 1
+            self.events.publish("detection", **{"class": f"tag:{tag.tag_id}"}, **tag.to_dict())
+
+    def _recognise_faces(self, frame: RGBDFrame) -> None:
+        faces = self.faces.process(frame)  # None when its own rate limit skips this frame
+        for face in faces or ():
+            self.face_detections += 1
+            self.events.publish("detection", **{"class": f"person:{face.name}"}, **face.to_dict())
+
     # -- queries ------------------------------------------------------------------------
     def best(self, class_name: str):
         """The best confirmed target of ``class_name`` as of the last detection (any thread)."""
@@ -166,4 +189,7 @@ class PerceptionWorker:
                 "detections_run": self.detections_run, "misses": self.misses,
                 "detect_ms_p50": timings[len(timings) // 2] if timings else 0.0,
                 "last_error": self.last_error,
-                "targets": targets}
+                "targets": targets,
+                "tags": None if self.tags is None else {"detections": self.tag_detections},
+                "faces": None if self.faces is None else {"detections": self.face_detections,
+                                                          "known": sorted(set(self.faces.known.names))}}

@@ -47,3 +47,57 @@ def test_worker_places_detections_in_the_world_and_confirms():
     assert status["detector"]["backend"] == "sim_groundtruth"
     assert status["targets"] and status["targets"][0]["class"] == "sports ball"
     drivers.close()
+
+
+class _StubTag:
+    tag_id = 2
+
+    def to_dict(self):
+        return {"tag": 2, "destination": "banana bin", "confidence": 0.9, "world": [1.0, 2.0, 0.3]}
+
+
+class _StubTags:
+    def detect_frame(self, frame, poses):
+        return [_StubTag()]
+
+
+class _StubFace:
+    name = "grace_hopper"
+
+    def to_dict(self):
+        return {"name": "grace_hopper", "confidence": 0.7, "box": [1, 2, 3, 4], "stamp": 0.0}
+
+
+class _StubFaces:
+    class known:
+        names = ["grace_hopper", "astronaut"]
+
+    def __init__(self):
+        self.calls = 0
+
+    def process(self, frame):
+        self.calls += 1
+        return [_StubFace()] if self.calls % 2 else None  # its own rate limit skips every other
+
+
+def test_worker_publishes_tag_and_face_detections():
+    cfg = config_mod.load(overrides={"fake": {"camera_width": 64, "camera_height": 48}})
+    clock = ManualClock()
+    drivers = DriverSet(cfg, clock)
+    drivers.open()
+    events = EventBus()
+    got = []
+    events.subscribe(got.append)
+    faces = _StubFaces()
+    worker = PerceptionWorker(cfg, drivers["camera"], None, PoseBuffer(), events, clock,
+                              tags=_StubTags(), faces=faces)
+    for _ in range(4):
+        worker.step()
+    classes = [e["class"] for e in got if e["kind"] == "detection"]
+    assert "tag:2" in classes and "person:grace_hopper" in classes
+    tag = next(e for e in got if e.get("class") == "tag:2")
+    assert tag["destination"] == "banana bin" and tag["world"] == [1.0, 2.0, 0.3]
+    status = worker.status()
+    assert status["tags"]["detections"] >= 1
+    assert status["faces"]["known"] == ["astronaut", "grace_hopper"]
+    drivers.close()
