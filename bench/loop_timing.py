@@ -97,8 +97,10 @@ def main() -> int:
     ap.add_argument("--loads", nargs="+", default=["idle", "python", "numpy"],
                     choices=["idle", "python", "numpy"])
     args = ap.parse_args()
-    print(f"python {sys.version.split()[0]}, switch interval {sys.getswitchinterval() * 1000:.1f} ms, "
-          f"{args.seconds:.0f} s per case")
+    default_ms = config_mod.defaults()["control"]["switch_interval_ms"]
+    print(f"python {sys.version.split()[0]}; fetchd's loop sets the GIL switch interval to {default_ms} ms "
+          f"(process-wide, so the naive loop runs with it too after the first case) and SCHED_FIFO "
+          f"when permitted; {args.seconds:.0f} s per case")
     print(f"{'loop':8s} {'rate':>6s} {'load':7s} {'err p50':>8s} {'err p99':>8s} {'err max':>8s} "
           f"{'overruns':>8s}  (ms)")
     for rate in args.rates:

@@ -25,7 +25,7 @@ from ..perception.pose_buffer import PoseBuffer
 from ..perception.worker import PerceptionWorker
 from .methods import MethodTable, robot_methods
 from .nav_methods import register_navigation
-from .perception_setup import start_perception
+from .perception_setup import make_perception
 from ..navigation.navigator import Navigator
 from .server import RpcServer
 from .systemd import Notifier, watchdog_interval
@@ -80,11 +80,12 @@ class Daemon:
         self._unsubscribe = self.events.subscribe(self._on_event)
         self.poses = PoseBuffer()
         self.robot.tick_hooks.append(lambda now: self.poses.add(self.robot.odometry))
+        self.perception = make_perception(self.config, self.drivers, self.poses, self.events)
         self.robot.start()
         if not self.robot.wait_running(START_TIMEOUT):
             raise FetchdError(f"the control loop did not tick within {START_TIMEOUT} s of start-up"
                               + (f": {self.robot.loop.error}" if self.robot.loop.error else ""))
-        self.perception = start_perception(self.config, self.drivers, self.poses, self.events)
+        self.perception.start()
         robot_methods(self.robot, self.methods)
         self.robot.status_extras["perception"] = self.perception.status
         self.navigator = Navigator(self.config, self.robot, self.perception, self.poses, self.events,

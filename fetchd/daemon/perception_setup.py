@@ -1,4 +1,8 @@
-"""Choosing and starting the perception worker when the daemon starts.
+"""Choosing and building the perception worker when the daemon starts.
+
+It is built (models loaded, native libraries imported) *before* the control
+loop starts: loading holds the interpreter for hundreds of milliseconds, which
+must not land between the loop's ticks. The daemon starts it once the loop runs.
 
 The rules a user meets: a configured model that is missing or broken stops
 start-up with the model's own error (how to get one); no model at all on the
@@ -24,7 +28,7 @@ from ..perception.worker import PerceptionWorker
 log = logging.getLogger(__name__)
 
 
-def start_perception(config: Mapping[str, Any], drivers: DriverSet, poses: PoseBuffer,
+def make_perception(config: Mapping[str, Any], drivers: DriverSet, poses: PoseBuffer,
                      events: EventBus) -> PerceptionWorker:
     sec = config["perception"]
     provider = drivers.providers[drivers.choice["camera"]]
@@ -35,10 +39,8 @@ def start_perception(config: Mapping[str, Any], drivers: DriverSet, poses: PoseB
             log.warning("object detection is off: perception.model is empty "
                         "(get a model with `fetchd model export` and set perception.model); "
                         "camera frames still feed the map")
-            worker = PerceptionWorker(config, drivers["camera"], None, poses, events, drivers.clock,
-                                      tags=_tags(config), faces=_faces(config))
-            worker.start()
-            return worker
+            return PerceptionWorker(config, drivers["camera"], None, poses, events, drivers.clock,
+                                    tags=_tags(config), faces=_faces(config))
         log.warning("NO YOLO MODEL CONFIGURED (perception.model is empty): using the simulator's "
                     "GROUND-TRUTH detector instead of vision; set perception.model to an .onnx file "
                     "to run the real detector")
@@ -48,10 +50,8 @@ def start_perception(config: Mapping[str, Any], drivers: DriverSet, poses: PoseB
                                                     cfg["perception"]["detector"] == "sim_groundtruth")
                              else None)
     log.info("perception: %s", detector.describe())
-    worker = PerceptionWorker(cfg, drivers["camera"], detector, poses, events, drivers.clock,
-                              tags=_tags(config), faces=_faces(config))
-    worker.start()
-    return worker
+    return PerceptionWorker(cfg, drivers["camera"], detector, poses, events, drivers.clock,
+                            tags=_tags(config), faces=_faces(config))
 
 
 def _tags(config: Mapping[str, Any]):
