@@ -22,6 +22,7 @@ perception worker owns each instance.
 from __future__ import annotations
 
 import re
+import threading
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping
 
@@ -169,6 +170,35 @@ class TagDetection:
         return out
 
 
+#: pupil-apriltags detectors, kept for the life of the process: its Detector.__del__ frees the
+#: tag families before the detector that still references them, which intermittently
+#: segfaults (pupil-labs/apriltags#46, #52; fixed the same way in the duckietown fork, PR #26).
+#: A detector is never destroyed, so it is shared by settings instead of built per user.
+_DETECTORS: dict[tuple, Any] = {}
+_DETECTORS_LOCK = threading.Lock()
+
+
+def _shared_detector(module, family: str, threads: int, decimate: float):
+    key = (family, threads, decimate)
+    with _DETECTORS_LOCK:
+        if key not in _DETECTORS:
+            _DETECTORS[key] = (module.Detector(families=family, nthreads=threads,
+                                               quad_decimate=decimate, refine_edges=1),
+                               threading.Lock())
+        return _LockedDetector(*_DETECTORS[key])
+
+
+class _LockedDetector:
+    """One shared C detector must not run two images at once (its buffers are per detector)."""
+
+    def __init__(self, det, lock: threading.Lock) -> None:
+        self._det, self._lock = det, lock
+
+    def detect(self, *args, **kwargs):
+        with self._lock:
+            return self._det.detect(*args, **kwargs)
+
+
 class TagDetector:
     """pupil-apriltags with fetchd's config, pose and destinations (see the module docstring)."""
 
@@ -190,8 +220,7 @@ class TagDetector:
         self.destinations = destinations or Destinations(family=family)
         # a low decision margin is how tag-like clutter (a chequered shirt) decodes; drop it
         self.min_margin = float(min_margin)
-        self._det = pupil_apriltags.Detector(families=family, nthreads=int(threads),
-                                             quad_decimate=float(decimate), refine_edges=1)
+        self._det = _shared_detector(pupil_apriltags, family, int(threads), float(decimate))
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> "TagDetector":
