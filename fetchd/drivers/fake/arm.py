@@ -21,7 +21,7 @@ from ...errors import CommandRejected
 from ..interfaces import Arm
 from ..types import GripperState, Health, JointLimit, JointState
 from .actuator import Actuator, Thresholds
-from .common import Lifecycle, check_finite, check_targets, worst
+from .common import ActuatedLifecycle, Lifecycle, check_finite, check_targets, worst
 from .faults import FaultPlan, FaultSchedule
 from .track import ServoModel
 
@@ -42,8 +42,11 @@ GRIPPER_RANGE = (0.030, 0.074)
 GRIPPER_SPEED = 0.08  # m/s of aperture change: open to closed in about half a second
 
 
-class FakeArm(Arm):
+class FakeArm(ActuatedLifecycle, Arm):
     """Five position-controlled joints plus a gripper, each slewing at its top speed."""
+
+    def _actuators(self) -> tuple:
+        return (self._joints, self._grip)
 
     def __init__(self, clock: Clock, faults: FaultPlan | None = None,
                  thresholds: Thresholds | None = None) -> None:
@@ -70,33 +73,6 @@ class FakeArm(Arm):
     @property
     def gripper_range(self) -> tuple[float, float]:
         return GRIPPER_RANGE
-
-    def open(self) -> None:
-        with self._life.lock:
-            if self._life.is_open:
-                return
-            now = self.clock.now()
-            self._joints.reset(now)
-            self._grip.reset(now)
-            self._faults.arm(now)
-            self._life.is_open = True
-
-    def close(self) -> None:
-        with self._life.lock:
-            if not self._life.is_open:
-                return
-            self._stop_locked()
-            self._faults.disarm()
-            self._life.is_open = False
-
-    def stop(self) -> None:
-        with self._life.lock:
-            self._stop_locked()
-
-    def _stop_locked(self) -> None:
-        now = self.clock.now()
-        self._joints.stop(now)
-        self._grip.stop(now)
 
     def set_joint_targets(self, targets: Mapping[str, float], deadline: float) -> None:
         checked = check_targets("fake arm", targets, ARM_LIMITS)

@@ -18,13 +18,16 @@ from ...clock import Clock
 from ..interfaces import Base
 from ..types import Health, Odometry, Pose2D
 from .actuator import Actuator, Thresholds
-from .common import Lifecycle, check_finite
+from .common import ActuatedLifecycle, Lifecycle, check_finite
 from .faults import FaultPlan, FaultSchedule
 from .track import UnicycleModel
 
 
-class FakeBase(Base):
+class FakeBase(ActuatedLifecycle, Base):
     """Differential base that goes exactly where it is told, until the deadline."""
+
+    def _actuators(self) -> tuple:
+        return (self._act,)
 
     def __init__(self, clock: Clock, faults: FaultPlan | None = None,
                  thresholds: Thresholds | None = None) -> None:
@@ -33,27 +36,6 @@ class FakeBase(Base):
         self._faults = FaultSchedule(faults)
         self._act = Actuator(UnicycleModel(), (0.0, 0.0, 0.0), clock.now(), self._faults,
                              name="base", feedback="odometry", thresholds=thresholds)
-
-    def open(self) -> None:
-        with self._life.lock:
-            if self._life.is_open:
-                return
-            now = self.clock.now()
-            self._act.reset(now)
-            self._faults.arm(now)
-            self._life.is_open = True
-
-    def close(self) -> None:
-        with self._life.lock:
-            if not self._life.is_open:
-                return
-            self._act.stop(self.clock.now())
-            self._faults.disarm()
-            self._life.is_open = False
-
-    def stop(self) -> None:
-        with self._life.lock:
-            self._act.stop(self.clock.now())
 
     def set_velocity(self, linear: float, angular: float, deadline: float) -> None:
         v = check_finite("fake base", "linear velocity", linear)

@@ -36,6 +36,45 @@ class Lifecycle:
         return Health(HealthState.FAULT, f"{self.label} is not open")
 
 
+class ActuatedLifecycle:
+    """open/close/stop for a fake built from Actuators (mixed into FakeBase, FakeHead, FakeArm).
+
+    Opening resets every actuator to rest at "now" and arms the fault schedule;
+    stop and close stop every actuator where it is. Subclasses set ``_life`` and
+    ``_faults`` and list their actuators in ``_actuators()``.
+    """
+
+    def _actuators(self) -> tuple:
+        raise NotImplementedError("a fake device lists its actuators")
+
+    def open(self) -> None:
+        with self._life.lock:
+            if self._life.is_open:
+                return
+            now = self.clock.now()
+            for act in self._actuators():
+                act.reset(now)
+            self._faults.arm(now)
+            self._life.is_open = True
+
+    def close(self) -> None:
+        with self._life.lock:
+            if not self._life.is_open:
+                return
+            self._stop_locked()
+            self._faults.disarm()
+            self._life.is_open = False
+
+    def stop(self) -> None:
+        with self._life.lock:
+            self._stop_locked()
+
+    def _stop_locked(self) -> None:
+        now = self.clock.now()
+        for act in self._actuators():
+            act.stop(now)
+
+
 def check_finite(label: str, what: str, value: float) -> float:
     """``value`` as a float, or CommandRejected if it is not a finite number."""
     try:

@@ -18,7 +18,7 @@ from ...clock import Clock
 from ..interfaces import Head
 from ..types import Health, HeadState, JointLimit
 from .actuator import Actuator, Thresholds
-from .common import Lifecycle, check_finite, check_joint
+from .common import ActuatedLifecycle, Lifecycle, check_finite, check_joint
 from .faults import FaultPlan, FaultSchedule
 from .track import ServoModel
 
@@ -28,8 +28,11 @@ HEAD_LIMITS: dict[str, JointLimit] = {
 }
 
 
-class FakeHead(Head):
+class FakeHead(ActuatedLifecycle, Head):
     """Pan/tilt head: rate-limited tracking of the commanded angles."""
+
+    def _actuators(self) -> tuple:
+        return (self._act,)
 
     def __init__(self, clock: Clock, faults: FaultPlan | None = None,
                  thresholds: Thresholds | None = None) -> None:
@@ -43,27 +46,6 @@ class FakeHead(Head):
     @property
     def limits(self) -> Mapping[str, JointLimit]:
         return dict(HEAD_LIMITS)
-
-    def open(self) -> None:
-        with self._life.lock:
-            if self._life.is_open:
-                return
-            now = self.clock.now()
-            self._act.reset(now)
-            self._faults.arm(now)
-            self._life.is_open = True
-
-    def close(self) -> None:
-        with self._life.lock:
-            if not self._life.is_open:
-                return
-            self._act.stop(self.clock.now())
-            self._faults.disarm()
-            self._life.is_open = False
-
-    def stop(self) -> None:
-        with self._life.lock:
-            self._act.stop(self.clock.now())
 
     def set_target(self, pan: float, tilt: float, deadline: float) -> None:
         p = check_joint("fake head", "pan", pan, HEAD_LIMITS["pan"])
