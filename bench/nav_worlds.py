@@ -1,0 +1,64 @@
+#!/usr/bin/env python3
+"""Search-and-approach over seeded worlds: success rate, sim time and distance, by mode and knobs.
+
+Each episode runs the whole daemon in-process on a `random` world (seeds 1..N),
+asks it to approach the world's first object class (in name order), and
+judges the result on the simulator's ground truth (reached = within the 35 cm
+standoff). Mapped and vision mode are each other's peer in the same run; the
+realism knobs (camera latency, misregistration, odometry drift) run as a
+second condition.
+
+    .venv/bin/python bench/nav_worlds.py [--worlds 10] [--modes mapped vision] [--knobs off on]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from fetchd.sim_driver.episode import run_episode  # noqa: E402
+
+KNOBS = {"camera_latency_ms": 150.0, "misregistration_px": 4, "odom_scale_error": 0.03,
+         "odom_heading_drift_deg_per_m": 2.0}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--worlds", type=int, default=10)
+    ap.add_argument("--modes", nargs="+", default=["mapped", "vision"], choices=["mapped", "vision"])
+    ap.add_argument("--knobs", nargs="+", default=["off", "on"], choices=["off", "on"])
+    ap.add_argument("--wall-timeout", type=float, default=300.0, help="per episode, seconds")
+    args = ap.parse_args()
+    rows = []
+    print(f"{'seed':>4} {'mode':7} {'knobs':5} {'target':10} {'result':8} {'truth m':>7} {'sim s':>7} "
+          f"{'wall s':>7} {'driven m':>8}  reason", flush=True)
+    for knobs in args.knobs:
+        for mode in args.modes:
+            for seed in range(1, args.worlds + 1):
+                over = {"sim": {"world": "random", "seed": seed, **(KNOBS if knobs == "on" else {})}}
+                ep = run_episode(None, mode, over, wall_timeout=args.wall_timeout)
+                ok = ep.result == "reached" and ep.truth_distance <= 0.35 + 1e-9
+                rows.append((mode, knobs, ok, ep))
+                print(f"{seed:4d} {mode:7} {knobs:5} {ep.target:10} {('ok' if ok else ep.result):8} "
+                      f"{ep.truth_distance:7.2f} {ep.sim_time:7.1f} {ep.wall_time:7.1f} {ep.driven:8.2f}  "
+                      f"{ep.reason[:70]}", flush=True)
+    print("\nsummary (success = reached and within 0.35 m by ground truth)")
+    for knobs in args.knobs:
+        for mode in args.modes:
+            eps = [(ok, ep) for m, k, ok, ep in rows if m == mode and k == knobs]
+            wins = [ep for ok, ep in eps if ok]
+            def mean(xs):
+                xs = [x for x in xs if math.isfinite(x)]
+                return statistics.mean(xs) if xs else float("nan")
+            print(f"  {mode:7} knobs {knobs:3}: {len(wins)}/{len(eps)} reached; on success mean sim "
+                  f"{mean([e.sim_time for e in wins]):.1f} s, driven {mean([e.driven for e in wins]):.1f} m")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

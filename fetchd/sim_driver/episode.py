@@ -1,0 +1,78 @@
+"""One navigation episode in the simulator, judged on ground truth: for tests and benchmarks.
+
+Runs a whole daemon in-process (drivers, loop, perception, navigator) on the
+lockstep clock, asks it to approach a target, waits for the ``navigation``
+result and then reads the simulator's ground truth — which the robot's own
+logic never sees — for the distance actually achieved and the distance driven.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+
+@dataclass(frozen=True)
+class Episode:
+    target: str
+    mode: str
+    result: str            # reached | failed | timeout
+    reason: str
+    truth_distance: float  # robot centre to the nearest object of the target class, m
+    sim_time: float        # s of sim time the job took
+    wall_time: float       # s
+    driven: float          # m the robot drove (ground truth, sampled)
+    map: str | None
+
+
+def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str, Any] | None = None,
+                wall_timeout: float = 600.0) -> Episode:
+    from .. import config as config_mod
+    from ..daemon.app import Daemon
+    from ..daemon.systemd import Notifier
+
+    tmp = tempfile.mkdtemp(prefix="fetchd-ep-", dir="/tmp")
+    over = {k: dict(v) for k, v in (overrides or {}).items()}
+    over.setdefault("daemon", {}).update({"socket": f"{tmp}/s.sock", "state_dir": tmp})
+    over.setdefault("drivers", {})["default"] = "sim"
+    cfg = config_mod.load(overrides=over)
+    daemon = Daemon(cfg, notifier=Notifier(None))
+    done = threading.Event()
+    results: list[dict] = []
+    samples: list[tuple[float, float]] = []
+
+    def on_event(ev: dict) -> None:
+        if ev.get("kind") == "navigation" and "result" in ev:
+            results.append(ev)
+            done.set()
+    daemon.events.subscribe(on_event)
+    daemon.start()
+    t0 = time.monotonic()
+    try:
+        truth = daemon.drivers.providers["sim"].truth
+        if target is None:  # the world's first object class, in name order: deterministic per seed
+            target = sorted(o["class"] for o in truth.to_dict()["objects"])[0]
+        daemon.navigator.approach(target, mode)
+        while not done.wait(0.25):
+            r = truth.to_dict()["robot"]
+            samples.append((r["x"], r["y"]))
+            if time.monotonic() - t0 > wall_timeout:
+                daemon.navigator.cancel()
+                break
+        final = truth.to_dict()
+    finally:
+        daemon.shutdown()
+    robot = final["robot"]
+    samples.append((robot["x"], robot["y"]))
+    driven = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(samples, samples[1:]))
+    objects = [o for o in final["objects"] if o["class"] == target]
+    distance = min((math.hypot(o["x"] - robot["x"], o["y"] - robot["y"]) for o in objects),
+                   default=math.inf)
+    ev = results[0] if results else {"result": "timeout", "reason": f"no result in {wall_timeout} s",
+                                     "sim_time": float("nan"), "map": None}
+    return Episode(target, mode, ev["result"], ev["reason"], distance, float(ev.get("sim_time", math.nan)),
+                   time.monotonic() - t0, driven, ev.get("map"))
