@@ -60,6 +60,10 @@ BACKUP_SPEED = -0.1
 BACKUP_TIME = 2.0
 #: reactive stops on the way to one frontier before it is blacklisted
 MAX_REACTIVE_STOPS = 3
+#: fallback exploration when no frontier passes the filters (see _next_frontier)
+FALLBACK_MIN_CELLS = 3
+FALLBACK_TRIES = 5
+FALLBACK_REACH = 0.4
 #: the final creep fails when it gains less than this (m) in this long (s)
 CREEP_PROGRESS = 0.02
 CREEP_TIMEOUT = 15.0
@@ -346,6 +350,28 @@ class Navigator:
                 return stop("plan", f"exploring towards ({frontier.goal[0]:.2f}, {frontier.goal[1]:.2f})")
             self.blacklist.add(frontier.goal, now, f"no path: {route.reason}")
         job.reactive_stops = 0
+        # Nothing passed the filters. Views through a doorway are thin fans of rays, whose far
+        # frontiers are small or hug the door frame; before declaring the home explored, go and
+        # look from nearer the nearest of those (the filters apply again from there).
+        fallback = sorted((r for r in self.report.rejected
+                           if r.reason in ("too_small", "near_obstacle") and r.size >= FALLBACK_MIN_CELLS
+                           and not self.blacklist.contains(r.goal)),
+                          key=lambda r: math.hypot(r.goal[0] - pose.x, r.goal[1] - pose.y))
+        for rejected in fallback[:FALLBACK_TRIES]:
+            if math.hypot(rejected.goal[0] - pose.x, rejected.goal[1] - pose.y) < float(
+                    self.cfg["frontier_min_robot_dist"]):
+                continue
+            route = plan_route(self.grid, self.swept, (pose.x, pose.y), rejected.goal,
+                               reach=FALLBACK_REACH, blocked=blocked)
+            if route.ok:
+                job.goal_frontier = rejected.goal
+                self.path = route.waypoints
+                self.follower.set_path(route.waypoints)
+                self.blacklist.pursue(rejected.goal, now,
+                                      math.hypot(rejected.goal[0] - pose.x, rejected.goal[1] - pose.y))
+                return stop("plan", f"looking closer at a {rejected.reason.replace('_', ' ')} frontier "
+                                    f"({rejected.goal[0]:.2f}, {rejected.goal[1]:.2f})")
+            self.blacklist.add(rejected.goal, now, f"no path: {route.reason}")
         if job.kind == "explore":
             return stop("reached", "exploration complete: no frontier left")
         return stop("failed", "mapped mode: the home is explored and the target was not found")
