@@ -60,9 +60,11 @@ BACKUP_SPEED = -0.1
 BACKUP_TIME = 2.0
 #: reactive stops on the way to one frontier before it is blacklisted
 MAX_REACTIVE_STOPS = 3
+#: frontier plans tried per cycle
+MAX_PLANS_PER_CYCLE = 4
 #: fallback exploration when no frontier passes the filters (see _next_frontier)
 FALLBACK_MIN_CELLS = 3
-FALLBACK_TRIES = 5
+FALLBACK_TRIES = 3
 FALLBACK_REACH = 0.4
 #: the final creep fails when it gains less than this (m) in this long (s)
 CREEP_PROGRESS = 0.02
@@ -339,7 +341,9 @@ class Navigator:
                                      self.grid.world_to_cell(pose.x, pose.y), self.config,
                                      cell_to_world=self.grid.cell_to_world, blacklist=self.blacklist,
                                      sighting=sighting_xy)
-        for frontier in self.report.frontiers:
+        # each failed plan can cost up to the expansion cap; try a few per cycle (failures are
+        # blacklisted, so the next cycle moves on) rather than stall a lockstep frame for seconds
+        for frontier in self.report.frontiers[:MAX_PLANS_PER_CYCLE]:
             route = plan_route(self.grid, self.swept, (pose.x, pose.y), frontier.goal, blocked=blocked)
             if route.ok:
                 job.goal_frontier = frontier.goal
@@ -357,6 +361,8 @@ class Navigator:
                            if r.reason in ("too_small", "near_obstacle") and r.size >= FALLBACK_MIN_CELLS
                            and not self.blacklist.contains(r.goal)),
                           key=lambda r: math.hypot(r.goal[0] - pose.x, r.goal[1] - pose.y))
+        if len(self.report.frontiers) > MAX_PLANS_PER_CYCLE:
+            return stop("stop", "no path to the best frontiers yet; trying the next ones")
         for rejected in fallback[:FALLBACK_TRIES]:
             if math.hypot(rejected.goal[0] - pose.x, rejected.goal[1] - pose.y) < float(
                     self.cfg["frontier_min_robot_dist"]):
@@ -429,9 +435,11 @@ class Navigator:
             fcmd = self._follow(now, pose, clearance)
             if fcmd.kind == "drive":
                 return fcmd
-            if fcmd.kind == "replan":
-                return stop("stop", fcmd.reason)
-            return self._creep(job, pose, approach.goal, clearance, now)
+            if fcmd.kind == "reached":
+                return self._creep(job, pose, approach.goal, clearance, now)
+            # a reactive stop, or no path in hand: plan again from the latest estimate
+            approach.request_replan()
+            return stop("stop", fcmd.reason)
         return cmd
 
     def _follow(self, now: float, pose: Pose2D, clearance: float) -> Command:

@@ -24,7 +24,7 @@ from ..drivers.types import RGBDFrame
 from ..errors import DriverError, DriverTimeout
 from ..events import EventBus
 from .backends import GroundTruthDetector
-from .localise import TargetTracker
+from .localise import LocalisationError, TargetTracker
 from .pose_buffer import PoseBuffer
 
 log = logging.getLogger(__name__)
@@ -160,7 +160,12 @@ class PerceptionWorker:
         return tuple(result.detections)
 
     def _detect_tags(self, frame: RGBDFrame) -> None:
-        for tag in self.tags.detect_frame(frame, self.poses):
+        try:
+            tags = self.tags.detect_frame(frame, self.poses)
+        except LocalisationError as exc:  # no pose for this frame: skip it, keep perceiving
+            self.last_error = str(exc)
+            return
+        for tag in tags:
             self.tag_detections += 1
             self.events.publish("detection", **{"class": f"tag:{tag.tag_id}"}, **tag.to_dict())
 
