@@ -343,44 +343,44 @@ class Navigator:
                                      sighting=sighting_xy)
         # each failed plan can cost up to the expansion cap; try a few per cycle (failures are
         # blacklisted, so the next cycle moves on) rather than stall a lockstep frame for seconds
-        for frontier in self.report.frontiers[:MAX_PLANS_PER_CYCLE]:
-            route = plan_route(self.grid, self.swept, (pose.x, pose.y), frontier.goal, blocked=blocked)
-            if route.ok:
-                job.goal_frontier = frontier.goal
-                self.path = route.waypoints
-                self.follower.set_path(route.waypoints)
-                self.blacklist.pursue(frontier.goal, now,
-                                      math.hypot(frontier.goal[0] - pose.x, frontier.goal[1] - pose.y))
-                return stop("plan", f"exploring towards ({frontier.goal[0]:.2f}, {frontier.goal[1]:.2f})")
-            self.blacklist.add(frontier.goal, now, f"no path: {route.reason}")
+        best = [(f.goal, "exploring towards") for f in self.report.frontiers[:MAX_PLANS_PER_CYCLE]]
+        cmd = self._pursue_first(job, best, pose, now, blocked, reach=0.0)
+        if cmd is not None:
+            return cmd
         job.reactive_stops = 0
+        if len(self.report.frontiers) > MAX_PLANS_PER_CYCLE:
+            return stop("stop", "no path to the best frontiers yet; trying the next ones")
         # Nothing passed the filters. Views through a doorway are thin fans of rays, whose far
         # frontiers are small or hug the door frame; before declaring the home explored, go and
         # look from nearer the nearest of those (the filters apply again from there).
-        fallback = sorted((r for r in self.report.rejected
+        min_dist = float(self.cfg["frontier_min_robot_dist"])
+        fallback = sorted(((r.goal, f"looking closer at a {r.reason.replace('_', ' ')} frontier at")
+                           for r in self.report.rejected
                            if r.reason in ("too_small", "near_obstacle") and r.size >= FALLBACK_MIN_CELLS
-                           and not self.blacklist.contains(r.goal)),
-                          key=lambda r: math.hypot(r.goal[0] - pose.x, r.goal[1] - pose.y))
-        if len(self.report.frontiers) > MAX_PLANS_PER_CYCLE:
-            return stop("stop", "no path to the best frontiers yet; trying the next ones")
-        for rejected in fallback[:FALLBACK_TRIES]:
-            if math.hypot(rejected.goal[0] - pose.x, rejected.goal[1] - pose.y) < float(
-                    self.cfg["frontier_min_robot_dist"]):
-                continue
-            route = plan_route(self.grid, self.swept, (pose.x, pose.y), rejected.goal,
-                               reach=FALLBACK_REACH, blocked=blocked)
-            if route.ok:
-                job.goal_frontier = rejected.goal
-                self.path = route.waypoints
-                self.follower.set_path(route.waypoints)
-                self.blacklist.pursue(rejected.goal, now,
-                                      math.hypot(rejected.goal[0] - pose.x, rejected.goal[1] - pose.y))
-                return stop("plan", f"looking closer at a {rejected.reason.replace('_', ' ')} frontier "
-                                    f"({rejected.goal[0]:.2f}, {rejected.goal[1]:.2f})")
-            self.blacklist.add(rejected.goal, now, f"no path: {route.reason}")
+                           and not self.blacklist.contains(r.goal)
+                           and math.hypot(r.goal[0] - pose.x, r.goal[1] - pose.y) >= min_dist),
+                          key=lambda g: math.hypot(g[0][0] - pose.x, g[0][1] - pose.y))
+        cmd = self._pursue_first(job, fallback[:FALLBACK_TRIES], pose, now, blocked, reach=FALLBACK_REACH)
+        if cmd is not None:
+            return cmd
         if job.kind == "explore":
             return stop("reached", "exploration complete: no frontier left")
         return stop("failed", "mapped mode: the home is explored and the target was not found")
+
+    def _pursue_first(self, job: Job, goals, pose: Pose2D, now: float, blocked,
+                      reach: float) -> Command | None:
+        """Set out for the first of ``goals`` ((x, y), note) that has a path; blacklist the rest tried."""
+        for goal, note in goals:
+            route = plan_route(self.grid, self.swept, (pose.x, pose.y), goal, reach=reach,
+                               blocked=blocked)
+            if route.ok:
+                job.goal_frontier = goal
+                self.path = route.waypoints
+                self.follower.set_path(route.waypoints)
+                self.blacklist.pursue(goal, now, math.hypot(goal[0] - pose.x, goal[1] - pose.y))
+                return stop("plan", f"{note} ({goal[0]:.2f}, {goal[1]:.2f})")
+            self.blacklist.add(goal, now, f"no path: {route.reason}")
+        return None
 
     def _travel(self, job: Job, pose: Pose2D, now: float, clearance: float,
                 goal: tuple[float, float], reach: float) -> Command:
