@@ -15,6 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def wrap_angle(a: float) -> float:
+    """An angle in [-π, π): the one convention odometry, pose lookups and drivers share."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
 class HealthState(str, enum.Enum):
     """Coarse device health, ordered from good to bad."""
 

@@ -25,7 +25,7 @@ import math
 import threading
 from typing import Iterable
 
-from ..drivers.types import Odometry, Pose2D
+from ..drivers.types import Odometry, Pose2D, wrap_angle
 from ..errors import FetchdError
 
 __all__ = ["PoseBuffer", "PoseLookupError", "PoseTooOld", "PoseInFuture", "PoseGap",
@@ -50,11 +50,6 @@ class PoseInFuture(PoseLookupError):
 
 class PoseGap(PoseLookupError):
     """The stamp falls between two poses further apart than ``max_gap``."""
-
-
-def wrap_angle(a: float) -> float:
-    """An angle in [−π, π)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def interpolate_pose(a: Odometry, b: Odometry, stamp: float) -> Pose2D:

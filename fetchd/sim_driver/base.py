@@ -29,7 +29,7 @@ import numpy as np
 import pybullet as p
 
 from ..drivers.interfaces import Base
-from ..drivers.types import Odometry, Pose2D
+from ..drivers.types import Odometry, Pose2D, wrap_angle
 from . import robot_model as rm
 from .device_base import SimDevice, require_finite
 from .engine import Simulation
@@ -152,10 +152,8 @@ class SimBase(SimDevice, Base):
         with self._state_lock:
             x, y, th = self._pose
             mid = th + dth / 2
-            self._pose = [x + ds * math.cos(mid), y + ds * math.sin(mid), _wrap(th + dth)]
+            self._pose = [x + ds * math.cos(mid), y + ds * math.sin(mid), wrap_angle(th + dth)]
             self._vel = ((rates[0] + rates[1]) * r * self._scale / 2, (rates[1] - rates[0]) * r * self._scale / b)
             self._stamp = now
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi

@@ -20,6 +20,8 @@ from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Protocol, Sequence
 
+from ..types import wrap_angle
+
 State = tuple[float, ...]
 Command = tuple[float, ...]
 
@@ -44,11 +46,6 @@ class Model(Protocol):
 
     def progress(self, a: State, b: State) -> float:
         """A distance between two states, for 'is it moving at all' checks."""
-
-
-def wrap_angle(a: float) -> float:
-    """Angle in [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class UnicycleModel:
