@@ -257,7 +257,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "mode": Field("mapped", one_of("mapped", "vision"),
                       "'mapped': occupancy grid, frontiers, A* and path following; 'vision': rotate, "
                       "centre the target and drive to it (no map, slow, reactive stop only)"),
-        "grid_size": Field(300, integer(20, 4000), "occupancy grid side, cells (the grid is centred on the start pose)"),
+        "grid_size": Field(300, integer(20, 4000), "occupancy grid side at start, cells (the grid is centred on the start pose)"),
+        "grid_max_size": Field(1000, integer(20, 4000), "the grid grows past an edge the rays reach, up to this many cells a side"),
+        "grid_grow_step": Field(100, integer(1, 4000), "cells added to a side each time the grid grows"),
         "resolution": Field(0.05, number(0.005, 1.0), "occupancy grid cell size, m"),
         "obstacle_min_z": Field(0.10, number(-1.0, 5.0), "depth hits below this height (m above the floor) are floor, not obstacles"),
         "obstacle_max_z": Field(0.80, number(0.0, 5.0), "depth hits above this height are ceiling or table undersides, not obstacles"),
@@ -293,6 +295,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "reactive_stop_dist": Field(0.3, number(0.0, 10.0), "stop and replan when an obstacle in the forward corridor is nearer than this (m)"),
         "reactive_corridor_margin": Field(0.02, number(0.0, 5.0), "the forward corridor is the robot's width plus this margin each side (m)"),
         "standoff": Field(0.35, number(0.0, 10.0), "approach stops when the target is within this distance (m)"),
+        "person_standoff": Field(0.8, number(0.0, 10.0), "approaching a person ('person:NAME') stops within this distance (m): a hand-over distance"),
         "standoff_margin": Field(0.02, number(0.0, 1.0), "the approach aims this much inside the standoff (m), so estimation error still ends within it"),
         "drift_stop_px": Field(60, integer(0, 10000), "approach: target this far (px) off the image centre stops the robot to re-centre"),
         "drift_resume_px": Field(40, integer(0, 10000), "approach: re-centring ends (and a replan follows) within this many px"),

@@ -1,8 +1,12 @@
 """The occupancy grid: log-odds per cell, built from depth frames, with a certainty rule.
 
-The grid is ``grid_size`` × ``grid_size`` cells of ``resolution`` metres,
-axis-aligned with the world frame and centred on the start pose, so the robot
-can explore ``grid_size * resolution / 2`` metres in every direction. Row index
+The grid starts as ``grid_size`` × ``grid_size`` cells of ``resolution``
+metres, axis-aligned with the world frame and centred on the start pose. The
+robot does not know how big the home is, and a robot starting in a corner room
+of a 15 m home would otherwise map only half of it: whenever a frame's rays
+reach past an edge, the grid **grows** on that side in steps of
+``grid_grow_step`` cells (kept square, cell-aligned, so nothing already mapped
+moves), up to ``grid_max_size`` cells a side. Row index
 grows with world *y*, column index with world *x*; cell ``(r, c)`` covers
 ``[x0 + c·res, x0 + (c+1)·res) × [y0 + r·res, y0 + (r+1)·res)``.
 
@@ -23,8 +27,14 @@ cell to it; a later hit certifies the cell when its bearing differs by at least
 ``min_viewpoint_baseline`` metres from the first one. Rotating in place gives one
 viewpoint per cell however many frames see it, which is the point.
 
-Thread-safety: :meth:`integrate` and :meth:`snapshot` hold a lock, so the
-navigator thread can integrate while the socket thread draws the map.
+The grid also keeps the cells the robot's own footprint has swept
+(:meth:`mark_swept`): the floor within ``ray_min`` of the camera is never
+observed, yet the robot has just stood on it, so it is known free.
+
+Thread-safety: :meth:`integrate` (which may grow the arrays) and
+:meth:`snapshot` hold a lock, so the navigator thread can integrate while the
+socket thread draws the map. Everything else (cell lookups, planning) runs on
+the navigator thread, which is also the only one that grows the grid.
 """
 
 from __future__ import annotations
@@ -34,6 +44,8 @@ import threading
 from dataclasses import dataclass
 from typing import Mapping
 
+import logging
+
 import cv2
 import numpy as np
 
@@ -41,6 +53,8 @@ from ..drivers.types import Pose2D, RGBDFrame
 from . import raycast
 from .lines import clip_segments, draw_segments, to_cells
 from .params import section
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -61,6 +75,8 @@ class GridSnapshot:
     log_odds: np.ndarray
     certain: np.ndarray
     origin: Pose2D
+    x0: float               # world coordinates of cell (0, 0)'s lower-left corner
+    y0: float
     resolution: float
     occupied_log_odds: float
     free_log_odds: float
@@ -89,6 +105,8 @@ class OccupancyGrid:
         cfg = section(cfg)
         self.cfg = cfg
         self.size = int(cfg["grid_size"])
+        self.max_size = max(int(cfg["grid_max_size"]), self.size)
+        self.grow_step = int(cfg["grid_grow_step"])
         self.resolution = float(cfg["resolution"])
         self.origin = Pose2D(origin.x, origin.y, 0.0)
         half = self.size * self.resolution / 2.0
@@ -105,6 +123,8 @@ class OccupancyGrid:
         n = self.size * self.size
         self.log_odds = np.zeros((self.size, self.size), dtype=np.float64)
         self.certain = np.zeros((self.size, self.size), dtype=bool)
+        self.swept = np.zeros((self.size, self.size), dtype=bool)
+        self._swept_kernel = disk_kernel(float(cfg["robot_radius"]) / self.resolution).astype(bool)
         # first-hit viewpoint per cell (flat): camera x, y and bearing cell -> camera; NaN: never hit
         self._view_x = np.full(n, np.nan)
         self._view_y = np.full(n, np.nan)
@@ -142,8 +162,13 @@ class OccupancyGrid:
         mask of passed cells; hit cells are marked from the rays' end points.
         """
         rays = raycast.cast(frame, pose, self.cfg)
-        n, res = self.size, self.resolution
         v = rays.valid
+        if v.any():
+            xs = np.concatenate((rays.ax[v], rays.bx[v]))
+            ys = np.concatenate((rays.ay[v], rays.by[v]))
+            with self._lock:
+                self._cover(float(xs.min()), float(ys.min()), float(xs.max()), float(ys.max()))
+        n, res = self.size, self.resolution
         ok, ar, ac, br, bc = clip_segments((rays.ay[v] - self.y0) / res, (rays.ax[v] - self.x0) / res,
                                            (rays.by[v] - self.y0) / res, (rays.bx[v] - self.x0) / res, n)
         r0, c0 = to_cells(ar[ok], ac[ok], n)
@@ -170,6 +195,46 @@ class OccupancyGrid:
         return IntegrationStats(rays=int(rays.valid.size), hits=int(rays.hit.sum()),
                                 cells_hit=int(hit_idx.size), cells_freed=int(np.count_nonzero(passed)),
                                 cells_certified=certified)
+
+    def _cover(self, xmin: float, ymin: float, xmax: float, ymax: float) -> None:
+        """Grow the grid (under the lock) so it holds the box, within ``max_size``; see the module docstring."""
+        n, res, step = self.size, self.resolution, self.grow_step
+        need = [max(0.0, (self.x0 - xmin) / res), max(0.0, (xmax - self.x0) / res - n),   # left, right
+                max(0.0, (self.y0 - ymin) / res), max(0.0, (ymax - self.y0) / res - n)]   # bottom, top
+        grow = [int(math.ceil(d / step)) * step for d in need]
+        if not any(grow) or n >= self.max_size:
+            return
+        allowed = self.max_size - n
+        while (excess := max(grow[0] + grow[1], grow[2] + grow[3]) - allowed) > 0:
+            i = max(range(4), key=lambda k: grow[k])          # trim the widest side first
+            grow[i] -= min(excess, grow[i])
+        extra = max(grow[0] + grow[1], grow[2] + grow[3])
+        # stay square: the axis that needs less grows on its needier side (its right/top when neither)
+        for lo, hi in ((0, 1), (2, 3)):
+            short = extra - grow[lo] - grow[hi]
+            grow[lo if grow[lo] > grow[hi] else hi] += short
+        left, right, bottom, top = grow
+        pad = ((bottom, top), (left, right))
+        self.log_odds = np.pad(self.log_odds, pad)
+        self.certain = np.pad(self.certain, pad)
+        self.swept = np.pad(self.swept, pad)
+        self._view_x, self._view_y, self._view_bearing = (
+            np.pad(a.reshape(n, n), pad, constant_values=np.nan).reshape(-1)
+            for a in (self._view_x, self._view_y, self._view_bearing))
+        self.size = n + extra
+        self.x0 -= left * res
+        self.y0 -= bottom * res
+        log.info("occupancy grid grew to %d x %d cells (%.1f m a side)", self.size, self.size, self.size * res)
+
+    def mark_swept(self, x: float, y: float) -> None:
+        """The robot's footprint at world ``(x, y)`` (radius ``robot_radius``) is known free floor."""
+        r, c = self.world_to_cell(x, y)
+        k = self._swept_kernel.shape[0] // 2
+        n = self.size
+        r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, n), max(c - k, 0), min(c + k + 1, n)
+        if r0 >= r1 or c0 >= c1:
+            return
+        self.swept[r0:r1, c0:c1] |= self._swept_kernel[r0 - (r - k):r1 - (r - k), c0 - (c - k):c1 - (c - k)]
 
     def _apply_viewpoints(self, hit_idx: np.ndarray, cam_x: float, cam_y: float) -> int:
         """Record first-hit viewpoints; certify cells hit again from a different one."""
@@ -223,7 +288,7 @@ class OccupancyGrid:
     def snapshot(self) -> GridSnapshot:
         """A copy of the state, consistent even while another thread integrates."""
         with self._lock:
-            return GridSnapshot(self.log_odds.copy(), self.certain.copy(), self.origin,
+            return GridSnapshot(self.log_odds.copy(), self.certain.copy(), self.origin, self.x0, self.y0,
                                 self.resolution, self._occ, self._free)
 
 

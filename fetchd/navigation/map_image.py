@@ -51,8 +51,7 @@ def render(grid: OccupancyGrid | GridSnapshot, *, robot: Pose2D | None = None,
     if scale > 1:
         img = cv2.resize(img, (n * scale, n * scale), interpolation=cv2.INTER_NEAREST)
 
-    half = n * snap.resolution / 2.0
-    x0, y0 = snap.origin.x - half, snap.origin.y - half
+    x0, y0 = snap.x0, snap.y0
 
     def px(x: float, y: float) -> tuple[int, int]:
         u = (x - x0) / snap.resolution * scale

@@ -39,17 +39,15 @@ from .frontiers import FrontierBlacklist, FrontierReport, find_frontiers
 from .grid import OccupancyGrid
 from .map_image import render, save_png
 from .reactive import forward_clearance
-from .route import Swept, plan_route, traversable
+from .route import plan_route, traversable
 from .sighting import Sighting
+from .target_kinds import LOW_TILT, NEAR_RANGE, kind_of
 from .vision import VisionNavigator
 
 log = logging.getLogger(__name__)
 
-#: head tilt while navigating: low enough to see objects on the floor ahead
-NAV_TILT = -0.35
-#: head tilt once the target is near, so an object on the floor stays in view down to the standoff
-NEAR_TILT = -0.75
-NEAR_RANGE = 1.2
+#: head tilt while navigating with no target: low enough to see obstacles on the floor ahead
+NAV_TILT = LOW_TILT
 #: how often (cycles) exploration re-chooses its frontier while following
 REPLAN_EVERY = 25
 #: creeping speed for the last centimetres of an approach (m/s)
@@ -116,12 +114,8 @@ class Navigator:
         self.events = events
         self.clock = robot.clock
         self.map_dir = Path(map_dir)
-        # the controllers aim inside the standoff, so estimation error still ends within it
-        self._aim_config = {**config, "navigation": {
-            **self.cfg, "standoff": float(self.cfg["standoff"]) - float(self.cfg["standoff_margin"])}}
         start = robot.odometry.pose
         self.grid = OccupancyGrid(config, origin=start)
-        self.swept = Swept(self.grid, float(self.cfg["robot_radius"]))
         self.home = start
         self.blacklist = FrontierBlacklist(config)
         self.follower = PathFollower(config)
@@ -183,8 +177,8 @@ class Navigator:
             raise NavigationError(f"navigation mode {mode!r}: must be 'mapped' or 'vision'")
         with self._lock:
             self._begin(Job("approach", mode, target=target))
-            self._approach = Approach(self._aim_config)
-            self._vision = VisionNavigator(self._aim_config) if mode == "vision" else None
+            self._approach = Approach(self._aim_config(target))
+            self._vision = VisionNavigator(self._aim_config(target)) if mode == "vision" else None
             return self.status()
 
     def cancel(self) -> dict:
@@ -192,6 +186,12 @@ class Navigator:
             if self._job is not None:
                 self._finish("failed", f"{self._job.kind} cancelled")
             return self.status()
+
+    def _aim_config(self, target: str | None) -> Mapping[str, Any]:
+        """The config the controllers run on: they aim ``standoff_margin`` inside the target's
+        standoff, so estimation error still ends within it."""
+        aim = kind_of(target, self.cfg).standoff - float(self.cfg["standoff_margin"])
+        return {**self.config, "navigation": {**self.cfg, "standoff": aim}}
 
     def _begin(self, job: Job) -> None:
         if self._job is not None:
@@ -201,8 +201,9 @@ class Navigator:
         self.follower.clear()
         self.path = []
         self.blacklist.release()
+        job.tilt = kind_of(job.target, self.cfg).tilt
         try:
-            self.robot.move_head(0.0, NAV_TILT, None, source="nav")
+            self.robot.move_head(0.0, job.tilt, None, source="nav")
         except CommandRejected as exc:
             self._job = None
             raise NavigationError(f"cannot start {job.kind}: {exc}") from exc
@@ -266,7 +267,7 @@ class Navigator:
             capture_pose = self.robot.odometry.pose
         self.grid.integrate(frame, capture_pose)
         pose = self.robot.odometry.pose
-        self.swept.add(pose.x, pose.y)
+        self.grid.mark_swept(pose.x, pose.y)
         with self._lock:
             job = self._job
             if job is not None and not job.paused:
@@ -335,9 +336,9 @@ class Navigator:
 
     def _next_frontier(self, job: Job, pose: Pose2D, now: float,
                        sighting_xy: tuple[float, float] | None) -> Command:
-        free = self.grid.free() | self.swept.mask
-        blocked = ~traversable(self.grid, self.swept)
-        self.report = find_frontiers(free, self.grid.unknown() & ~self.swept.mask, self.grid.occupied(),
+        free = self.grid.free() | self.grid.swept
+        blocked = ~traversable(self.grid)
+        self.report = find_frontiers(free, self.grid.unknown() & ~self.grid.swept, self.grid.occupied(),
                                      self.grid.world_to_cell(pose.x, pose.y), self.config,
                                      cell_to_world=self.grid.cell_to_world, blacklist=self.blacklist,
                                      sighting=sighting_xy)
@@ -371,7 +372,7 @@ class Navigator:
                       reach: float) -> Command | None:
         """Set out for the first of ``goals`` ((x, y), note) that has a path; blacklist the rest tried."""
         for goal, note in goals:
-            route = plan_route(self.grid, self.swept, (pose.x, pose.y), goal, reach=reach,
+            route = plan_route(self.grid, (pose.x, pose.y), goal, reach=reach,
                                blocked=blocked)
             if route.ok:
                 job.goal_frontier = goal
@@ -385,7 +386,7 @@ class Navigator:
     def _travel(self, job: Job, pose: Pose2D, now: float, clearance: float,
                 goal: tuple[float, float], reach: float) -> Command:
         if job.phase == "plan" or not self.follower.remaining:
-            route = plan_route(self.grid, self.swept, (pose.x, pose.y), goal, reach=reach)
+            route = plan_route(self.grid, (pose.x, pose.y), goal, reach=reach)
             if not route.ok:
                 return stop("failed", f"mapped mode: no path to ({goal[0]:.2f}, {goal[1]:.2f}): {route.reason}")
             self.path = route.waypoints
@@ -413,13 +414,13 @@ class Navigator:
             job.restarts += 1
             log.info("navigation: %s; restarting the approach from the estimate (%d of %d)",
                      cmd.reason, job.restarts, MAX_APPROACH_RESTARTS)
-            self._approach = approach = Approach(self._aim_config)
+            self._approach = approach = Approach(self._aim_config(job.target))
             # a centred sighting at the estimate makes the fresh approach plan to it now
             cmd = approach.update(now, pose, Sighting(now, 0.0, 0.0, 1.0,
                                                       (confirmed.position[0], confirmed.position[1])))
         if cmd.kind == "plan":
-            route = plan_route(self.grid, self.swept, (pose.x, pose.y), cmd.goal,
-                               reach=float(self.cfg["standoff"]) + 0.35)
+            route = plan_route(self.grid, (pose.x, pose.y), cmd.goal,
+                               reach=kind_of(job.target, self.cfg).standoff + 0.35)
             if not route.ok:
                 # no path yet: keep exploring, preferring frontiers near the sighting
                 approach.request_replan()
@@ -469,14 +470,15 @@ class Navigator:
             return stop("stop", "no target estimate")
         bearing = wrap_angle(math.atan2(goal[1] - pose.y, goal[0] - pose.x) - pose.theta)
         distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
-        standoff = float(self._aim_config["navigation"]["standoff"])
+        target_standoff = kind_of(job.target, self.cfg).standoff
+        standoff = float(self._aim_config(job.target)["navigation"]["standoff"])
         if distance <= standoff:
             return stop("reached", f"target within the {standoff:g} m standoff")
         if job.creep_best is None or distance < job.creep_best - CREEP_PROGRESS:
             job.creep_best, job.creep_since = distance, now
         elif now - job.creep_since > CREEP_TIMEOUT:
             return stop("failed", f"mapped mode: cannot get closer than {distance:.2f} m to the "
-                                  f"target (standoff {float(self.cfg['standoff']):g} m)")
+                                  f"target (standoff {target_standoff:g} m)")
         if clearance < min(float(self.cfg["reactive_stop_dist"]), distance - standoff):
             return stop("stop", f"obstacle {clearance:.2f} m ahead while closing in")
         angular = max(-0.5, min(0.5, float(self.cfg["heading_gain"]) * bearing))
@@ -485,11 +487,13 @@ class Navigator:
                        f"closing in: {distance:.2f} m to the target")
 
     def _aim_head(self, job: Job, pose: Pose2D) -> None:
-        """Look further down once the target is near (it would leave the bottom of the image)."""
+        """Tilt further once the target is near, so it stays in the image down to the standoff
+        (further down for an object, further up for a face)."""
         best = self.perception.best(job.target)
         near = best is not None and math.hypot(best.position[0] - pose.x,
                                                best.position[1] - pose.y) < NEAR_RANGE
-        tilt = NEAR_TILT if near else NAV_TILT
+        kind = kind_of(job.target, self.cfg)
+        tilt = kind.near_tilt if near else kind.tilt
         if tilt != job.tilt:
             job.tilt = tilt
             self.robot.move_head(0.0, tilt, None, source="nav")

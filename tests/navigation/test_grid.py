@@ -10,7 +10,7 @@ from hypothesis import given, settings, strategies as st
 
 from fetchd.drivers.types import Intrinsics, Pose2D
 from fetchd.errors import ConfigError
-from fetchd.navigation.grid import OccupancyGrid
+from fetchd.navigation.grid import OccupancyGrid, disk_kernel
 from fetchd.navigation.lines import bresenham, draw_segments
 from fetchd.navigation.synthetic import Box, Scene, camera_pose
 
@@ -196,6 +196,48 @@ def test_bresenham_replica_equals_opencv(r0, c0, r1, c1):
     for r, c in bresenham(r0, c0, r1, c1):
         ref[r, c] = 1
     assert np.array_equal(m, ref) and np.array_equal(bulk, ref)
+
+
+def test_the_grid_grows_to_hold_what_the_rays_reach_and_keeps_what_it_mapped():
+    g = OccupancyGrid(cfg(grid_size=40, grid_grow_step=20, grid_max_size=400))   # 2 m a side
+    behind = Pose2D(0.0, 0.0, math.pi)
+    g.integrate(frame(Scene([Box(-0.9, -0.7, -5, 5, 0, 2.5)], ceiling=2.5), behind), behind)
+    r, c = np.nonzero(g.log_odds)
+    probe_x, probe_y = g.cell_to_world(r, c)
+    keep = probe_x < -0.2                                # out of the second frame's view
+    r, c, probe_x, probe_y = r[keep], c[keep], probe_x[keep], probe_y[keep]
+    before = g.log_odds[r, c].copy()
+    assert g.size == 40 and (before > 0).sum() > 10 and (before < 0).sum() > 100
+    g.integrate(frame(Scene([wall_x(3.0)], ceiling=2.5)), Pose2D())
+    assert g.size > 40 and g.size % 20 == 0 and g.log_odds.shape == (g.size, g.size)
+    assert g.x0 == pytest.approx(-1.0), "nothing was needed on the left, so cell columns stay put there"
+    assert np.array_equal(g.log_odds[g.world_to_cell(probe_x, probe_y)], before), "mapped cells keep their values"
+    x, y = occupied_xy(g)
+    front = x > 0
+    assert np.all((x[front] > 2.94) & (x[front] < 3.06)), "the far wall is mapped where it stands"
+    assert is_free(g, 2.5, 0.0)
+    snap = g.snapshot()
+    assert (snap.x0, snap.y0, snap.size) == (g.x0, g.y0, g.size)
+
+
+def test_growth_stops_at_the_maximum_size():
+    g = OccupancyGrid(cfg(grid_size=40, grid_grow_step=20, grid_max_size=70))
+    g.integrate(frame(Scene([wall_x(3.0)], ceiling=2.5)), Pose2D())
+    assert g.size == 70, "grows as far as allowed, not past it"
+    x, _ = occupied_xy(g)
+    assert x.size == 0 or x.max() < g.x0 + 70 * g.resolution, "hits beyond the edge are dropped"
+    g.integrate(frame(Scene([wall_x(3.0)], ceiling=2.5)), Pose2D())
+    assert g.size == 70
+
+
+def test_swept_cells_follow_the_grid_when_it_grows():
+    g = OccupancyGrid(cfg(grid_size=40, grid_grow_step=20, grid_max_size=400))
+    g.mark_swept(0.0, 0.0)
+    cell = g.world_to_cell(0.0, 0.0)
+    assert g.swept[cell]
+    g.integrate(frame(Scene([wall_x(3.0)], ceiling=2.5), Pose2D(0, 0, math.pi)), Pose2D(0, 0, math.pi))
+    assert g.x0 < -1.0 and g.swept[g.world_to_cell(0.0, 0.0)] and g.swept.shape == g.log_odds.shape
+    assert g.swept.sum() == disk_kernel(g.cfg["robot_radius"] / g.resolution).sum()
 
 
 def test_bad_config_names_the_key():
