@@ -93,7 +93,7 @@ class Daemon:
         self.navigator.start()
         self.robot.stop_hooks.append(self.navigator.cancel)
         self.robot.status_extras["navigation"] = self.navigator.status
-        register_navigation(self.methods, self.navigator, self._detector_names)
+        register_navigation(self.methods, self.navigator, self._detector_names, self.perception)
         for name, func in self.drivers.rpc_methods().items():
             self.methods.register(name, func)
         self.server = RpcServer(self.config, self.methods, self.events,

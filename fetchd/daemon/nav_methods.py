@@ -2,9 +2,9 @@
 
 Each returns at once (the job runs on the navigator's thread); progress and the
 final ``reached`` / ``failed`` arrive as ``navigation`` events. Targets are
-named as the mission names destinations: a COCO class (``"cup"``); people
-(``"person:NAME"``) and tag bins (``"tag:ID"``) are refused with a message
-until face and tag navigation is wired to the navigator.
+named as the mission names destinations: a COCO class (``"cup"``), a person
+(``"person:NAME"``, found by face recognition) or a tag bin (``"tag:ID"``);
+a name perception cannot find is refused before anything moves.
 """
 
 from __future__ import annotations
@@ -12,13 +12,13 @@ from __future__ import annotations
 import base64
 from typing import Any
 
-from ..errors import CommandRejected
+from ..errors import CommandRejected, FetchdError
 from ..navigation.navigator import NavigationError, Navigator
-from ..perception.targets import validate_target
+from ..perception.targets import resolve_target
 from .methods import MethodTable, Param
 
 
-def register_navigation(table: MethodTable, nav: Navigator, detector_names) -> None:
+def register_navigation(table: MethodTable, nav: Navigator, detector_names, perception=None) -> None:
     def run(fn, *args):
         try:
             return fn(*args)
@@ -26,11 +26,11 @@ def register_navigation(table: MethodTable, nav: Navigator, detector_names) -> N
             raise CommandRejected(str(exc)) from None
 
     def approach(p: dict[str, Any]) -> Any:
-        target = p["target"]
-        if target.startswith(("person:", "tag:")):
-            raise CommandRejected(f"target {target!r}: approaching people and tag bins is not "
-                                  f"available yet; name an object class, e.g. 'cup'")
-        name = validate_target(target, detector_names())
+        try:
+            name = resolve_target(p["target"], detector_names(), tags=getattr(perception, "tags", None),
+                                  faces=getattr(perception, "faces", None))
+        except FetchdError as exc:   # a bad name is the caller's to fix: rejected, not a daemon error
+            raise CommandRejected(str(exc)) from None
         return run(nav.approach, name, p["mode"])
 
     def map_(p: dict[str, Any]) -> Any:
@@ -46,7 +46,7 @@ def register_navigation(table: MethodTable, nav: Navigator, detector_names) -> N
         Param("x", "number", doc="world x, m"), Param("y", "number", doc="world y, m")],
         doc="plan and drive to a map position")
     table.register("approach", approach, [
-        Param("target", "string", doc="COCO class, e.g. 'cup' or 'sports ball'"),
+        Param("target", "string", doc="COCO class ('cup'), a person ('person:NAME') or a tag bin ('tag:ID')"),
         Param("mode", "string", required=False, nullable=True, choices=("mapped", "vision"),
               doc="navigation mode (default: navigation.mode)")],
         doc="search until the target is confirmed, then approach it to the standoff")

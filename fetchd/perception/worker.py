@@ -25,11 +25,18 @@ from ..errors import DriverError, DriverTimeout
 from ..events import EventBus
 from .backends import GroundTruthDetector
 from .localise import LocalisationError, TargetTracker
+from .faces import UNKNOWN
 from .pose_buffer import PoseBuffer
+from .results import Detection
 
 log = logging.getLogger(__name__)
 
 FRAME_TIMEOUT = 2.0  # seconds of daemon clock to wait for a frame before counting a miss
+
+
+def _corner_box(corners) -> tuple[float, float, float, float]:
+    xs, ys = [float(c[0]) for c in corners], [float(c[1]) for c in corners]
+    return min(xs), min(ys), max(xs), max(ys)
 
 
 class PerceptionWorker:
@@ -113,18 +120,25 @@ class PerceptionWorker:
         with self._lock:
             self.latest = frame
             self.frames += 1
-        detections = None
+        found: list = []       # this frame's detections of every kind, for the listeners
+        ran = False
         due = frame.stamp >= self._next_detect - 0.1 * self._period
         # a tenth of a period of slack: frame stamps land on physics steps or sensor ticks,
         # so "one period later" may come a hair early and must not skip that frame
         if due:
             self._next_detect = frame.stamp + self._period
             if self.detector is not None:
-                detections = self._detect(frame)
+                found += self._detect(frame)
+                ran = True
             if self.tags is not None:
-                self._detect_tags(frame)
+                found += self._detect_tags(frame)
+                ran = True
         if self.faces is not None:
-            self._recognise_faces(frame)
+            faces = self._recognise_faces(frame)
+            if faces is not None:
+                found += faces
+                ran = True
+        detections = tuple(found) if ran else None
         for fn in self._listeners:
             try:
                 fn(frame, detections)
@@ -136,16 +150,8 @@ class PerceptionWorker:
         t0 = time.perf_counter()
         source = frame if isinstance(self.detector, GroundTruthDetector) else frame.color
         result = self.detector.detect(source)
-        # the tracker is touched only on this thread; other threads read the snapshot below
-        targets = self.tracker.observe(frame, result.detections, self.poses)
-        confirmed = {}
-        for t in self.tracker.targets(confirmed_only=True):
-            best = confirmed.get(t.class_name)
-            if best is None or (t.n_observations, t.confidence) > (best.n_observations, best.confidence):
-                confirmed[t.class_name] = t
+        targets = self._track(frame, result.detections)
         with self._lock:
-            self._confirmed = confirmed
-            self._confirmed_list = [t.to_dict() for t in self.tracker.targets(confirmed_only=True)]
             self._timings.append((time.perf_counter() - t0) * 1000.0)
             self._detect_stamps.append(frame.stamp)
             self.detections_run += 1
@@ -159,21 +165,56 @@ class PerceptionWorker:
                                 confirmed=bool(t and t.confirmed))
         return tuple(result.detections)
 
-    def _detect_tags(self, frame: RGBDFrame) -> None:
+    def _track(self, frame: RGBDFrame, detections) -> list:
+        """Fold detections into the tracker and refresh the confirmed snapshot other threads read.
+
+        Objects, tags (``tag:N``) and named people (``person:NAME``) share the one
+        tracker, so navigation approaches a bin or a person by the same rules —
+        box depth, pose at the capture stamp, confirmation — as a cup.
+        """
+        # the tracker is touched only on this thread; other threads read the snapshot below
+        targets = self.tracker.observe(frame, detections, self.poses)
+        confirmed = {}
+        for t in self.tracker.targets(confirmed_only=True):
+            best = confirmed.get(t.class_name)
+            if best is None or (t.n_observations, t.confidence) > (best.n_observations, best.confidence):
+                confirmed[t.class_name] = t
+        with self._lock:
+            self._confirmed = confirmed
+            self._confirmed_list = [t.to_dict() for t in self.tracker.targets(confirmed_only=True)]
+        return targets
+
+    def _detect_tags(self, frame: RGBDFrame) -> list[Detection]:
+        """Tags in the frame as ``tag:N`` detections (their box is the corners' bounding box)."""
         try:
             tags = self.tags.detect_frame(frame, self.poses)
         except LocalisationError as exc:  # no pose for this frame: skip it, keep perceiving
             self.last_error = str(exc)
-            return
-        for tag in tags:
+            return []
+        dets = [Detection(f"tag:{tag.tag_id}", -1, 1.0, *_corner_box(tag.corners)) for tag in tags]
+        placed = {t.class_name: t for t in self._track(frame, dets)}
+        for tag, det in zip(tags, dets):
             self.tag_detections += 1
-            self.events.publish("detection", **{"class": f"tag:{tag.tag_id}"}, **tag.to_dict())
+            t = placed.get(det.class_name)
+            self.events.publish("detection", **{"class": det.class_name}, **tag.to_dict(),
+                                confirmed=bool(t and t.confirmed))
+        return dets
 
-    def _recognise_faces(self, frame: RGBDFrame) -> None:
+    def _recognise_faces(self, frame: RGBDFrame) -> list[Detection] | None:
+        """Named faces as ``person:NAME`` detections; None when the recogniser skipped the frame."""
         faces = self.faces.process(frame)  # None when its own rate limit skips this frame
-        for face in faces or ():
+        if faces is None:
+            return None
+        named = [f for f in faces if f.name != UNKNOWN]
+        dets = [Detection(f"person:{f.name}", -1, float(f.confidence), *map(float, f.box)) for f in named]
+        placed = {t.class_name: t for t in self._track(frame, dets)} if dets else {}
+        for face in faces:
             self.face_detections += 1
-            self.events.publish("detection", **{"class": f"person:{face.name}"}, **face.to_dict())
+            t = placed.get(f"person:{face.name}")
+            self.events.publish("detection", **{"class": f"person:{face.name}"}, **face.to_dict(),
+                                world=None if t is None else list(t.position),
+                                confirmed=bool(t and t.confirmed))
+        return dets
 
     # -- queries ------------------------------------------------------------------------
     def best(self, class_name: str):

@@ -51,6 +51,7 @@ def test_worker_places_detections_in_the_world_and_confirms():
 
 class _StubTag:
     tag_id = 2
+    corners = [(20.0, 10.0), (40.0, 10.0), (40.0, 30.0), (20.0, 30.0)]
 
     def to_dict(self):
         return {"tag": 2, "destination": "banana bin", "confidence": 0.9, "world": [1.0, 2.0, 0.3]}
@@ -63,6 +64,8 @@ class _StubTags:
 
 class _StubFace:
     name = "grace_hopper"
+    confidence = 0.7
+    box = (10, 12, 30, 36)
 
     def to_dict(self):
         return {"name": "grace_hopper", "confidence": 0.7, "box": [1, 2, 3, 4], "stamp": 0.0}
@@ -89,14 +92,21 @@ def test_worker_publishes_tag_and_face_detections():
     got = []
     events.subscribe(got.append)
     faces = _StubFaces()
-    worker = PerceptionWorker(cfg, drivers["camera"], None, PoseBuffer(), events, clock,
+    worker = PerceptionWorker(cfg, drivers["camera"], None, Pose2D(1.0, 0.0, 0.0), events, clock,
                               tags=_StubTags(), faces=faces)
+    seen = []
+    worker.add_listener(lambda frame, dets: seen.append(None if dets is None else [d.class_name for d in dets]))
     for _ in range(4):
         worker.step()
+        clock.advance(0.2)
     classes = [e["class"] for e in got if e["kind"] == "detection"]
     assert "tag:2" in classes and "person:grace_hopper" in classes
     tag = next(e for e in got if e.get("class") == "tag:2")
     assert tag["destination"] == "banana bin" and tag["world"] == [1.0, 2.0, 0.3]
+    assert ["tag:2", "person:grace_hopper"] in seen, "listeners get tags and people with the objects"
+    for name in ("tag:2", "person:grace_hopper"):   # tracked like objects, from the boxes' depth
+        best = worker.best(name)
+        assert best is not None and best.confirmed and best.position[0] > 1.0, name
     status = worker.status()
     assert status["tags"]["detections"] >= 1
     assert status["faces"]["known"] == ["astronaut", "grace_hopper"]
