@@ -11,19 +11,15 @@ blocked): that gap has zero width. Passing one obstacle corner diagonally is
 allowed — the grid the planner sees is already inflated by the robot's radius,
 which is the real clearance.
 
-How it is fast enough in Python: A* is one expansion at a time, each
-depending on the last, so it starts as a hand-tuned heapq loop — free space a
-padded ``bytes`` object (no bounds checks), cost-so-far and parents in dicts
-holding only the cells touched, the eight moves unrolled. That is the fastest
-form while the search threads a corridor or runs straight at the goal. Once it
-floods a wide front (open rooms, clutter: thousands of expansions, a long open
-list) it hands its state to a batched, label-correcting continuation that
-expands a whole band of ``f`` per round with a dozen numpy calls (2–4× faster
-there, still optimal; see :func:`_wave`). A purely vectorised wavefront would
-need one round per step of the path, slower than the loop when A* expands
-little more than the path. ``bench/nav_astar.py`` has the figures: within 2× of
-tcod's compiled pathfinder where the search is narrow, 4–20× behind it where
-tens of thousands of cells must be expanded.
+How it is fast: the search loop (:func:`_search`) is compiled by numba, with a
+binary heap in numpy arrays, and runs without the GIL (``nogil``), so a plan in
+the navigator's thread does not hold up the 50 Hz control loop.
+``bench/nav_astar.py`` has the figures against tcod's compiled pathfinders.
+numba is imported and the loop compiled on the first plan, not at import:
+compiling takes seconds (4–6 s on a 2-core machine; loading it from numba's
+on-disk cache, about 0.5 s with numba's import), so start-up should call
+:func:`warm_up` before the robot moves. Where no cache directory is writable
+the loop is compiled in every process instead (logged once).
 
 Why not a compiled peer as the implementation: none keeps these rules — tcod's ``AStar`` (Euclidean, float
 costs) stops when the goal is first *generated*, so its paths are not always
@@ -35,23 +31,24 @@ moves.
 
 from __future__ import annotations
 
-import heapq
+import logging
 import math
+import threading
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .lines import line_of_sight
 
+log = logging.getLogger(__name__)
+
 SQRT2 = math.sqrt(2.0)
 #: heuristic bias towards the goal among equal-f cells (see _search)
 TIE = 1.0 + 1e-9
-#: hand a search over to the batched form after this many expansions ...
-WAVE_AFTER = 2000
-#: ... if its open list is at least this long (a wide front, where batches pay off)
-WAVE_MIN_OPEN = 150
-#: width of the f band expanded per batch, in cells of cost
-WAVE_BAND = 1.5
+
+#: _search's status codes
+_OK, _CAPPED, _UNREACHABLE = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -95,221 +92,179 @@ def plan(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
         return PlanResult("ok", [tuple(start)], 0.0, 0, "start is the goal")
 
     w2 = w + 2  # one blocked cell of padding all round: neighbours never need bounds checks
-    padded = np.zeros((h + 2, w2), dtype=np.uint8)
-    padded[1:-1, 1:-1] = ~blocked
-    return _search(padded.tobytes(), w2, start, goal, int(max_expansions), WAVE_AFTER)
+    free = np.zeros((h + 2, w2), dtype=np.uint8)
+    free[1:-1, 1:-1] = ~blocked
+    s_idx = (int(start[0]) + 1) * w2 + int(start[1]) + 1
+    g_idx = (int(goal[0]) + 1) * w2 + int(goal[1]) + 1
+    status, cost, expansions, cells = _compiled()(free.ravel(), w2, s_idx, g_idx, int(max_expansions))
+    if status == _OK:
+        rows, cols = np.divmod(cells - w2 - 1, w2)
+        return PlanResult("ok", list(zip(rows.tolist(), cols.tolist())), float(cost), int(expansions))
+    if status == _CAPPED:
+        return PlanResult("capped", expansions=int(expansions),
+                          reason=f"A* expansion cap of {max_expansions} reached before the goal")
+    return PlanResult("unreachable", expansions=int(expansions),
+                      reason=f"goal {(int(goal[0]), int(goal[1]))} is not reachable from "
+                             f"{(int(start[0]), int(start[1]))} through free space")
 
 
-def _search(free: bytes, w2: int, start, goal, max_expansions: int, switch_after: int) -> PlanResult:
-    """The A* loop over the padded free-cell bytes (row stride ``w2``).
+def warm_up() -> float:
+    """Compile the search (or load it from numba's cache) with a plan on a tiny grid; seconds taken.
 
-    The eight moves are written out rather than looped over: this loop is the
-    planner's whole cost, and unrolling it removes a tuple unpack and a bounds
-    test per neighbour (about 15% faster than the loop form). Heap entries are
-    ``(f, cell)``; ``f`` carries a 1e-9 relative bias towards the goal
-    (``h × TIE``) so that among equal-cost cells the one nearer the goal comes
-    out first, which saves expanding whole plateaus of ties in open space and
-    never reorders cells whose ``f`` differ by more than rounding.
-
-    After ``switch_after`` expansions with a wide open list (the search is
-    flooding an open or cluttered area rather than threading a corridor) the
-    search continues in :func:`_wave`, from exactly this state.
+    The first :func:`plan` in a process pays this otherwise: call it at start-up,
+    before the robot moves, not from a thread the control loop waits on.
     """
-    sr, sc = start[0] + 1, start[1] + 1
-    gr, gc = goal[0] + 1, goal[1] + 1
-    s_idx, g_idx = sr * w2 + sc, gr * w2 + gc
-    sqrt = math.sqrt
-    push, pop = heapq.heappush, heapq.heappop
-    inf, d2, tie, eps = math.inf, SQRT2, TIE, 1e-9
-    g = {s_idx: 0.0}
-    get = g.get
-    parent = {s_idx: -1}
-    closed = bytearray(len(free))
-    heap = [(sqrt((sr - gr) ** 2 + (sc - gc) ** 2), s_idx)]
+    t0 = time.perf_counter()
+    res = plan(np.zeros((3, 3), dtype=bool), (0, 0), (2, 2))
+    if not res.ok:
+        raise RuntimeError(f"A* warm-up plan failed: {res.reason}")
+    return time.perf_counter() - t0
+
+
+def _search(free, w2, s_idx, g_idx, max_expansions):
+    """A* over the padded free-cell mask ``free`` (flat uint8, row stride ``w2``), compiled by numba.
+
+    Returns ``(status, cost, expansions, path)``, the path as flat cell indices
+    from start to goal (empty unless the status is ``_OK``). The open set is a
+    binary heap of ``(f, cell)`` in two arrays, with each open cell's slot in
+    ``slot`` so that a cell whose cost improves moves up in place rather than
+    being pushed again (no stale entries to pop and skip: 40% fewer pops on
+    the bench's open grid). ``f``
+    carries a 1e-9 relative bias towards the goal (``h × TIE``) so that among
+    equal-cost cells the one nearer the goal comes out first, which saves
+    expanding whole plateaus of ties in open space and never reorders cells
+    whose ``f`` differ by more than rounding. The cap counts cells expanded;
+    the goal reaching the top of the heap ends the search before the cap is
+    checked.
+    """
+    n = free.size
+    gr, gc = g_idx // w2, g_idx % w2
+    g = np.full(n, np.inf)
+    parent = np.full(n, -1, dtype=np.int64)
+    slot = np.full(n, -1, dtype=np.int32)        # heap slot of an open cell; -1 never opened, -2 closed
+    cap = 1024
+    hf = np.empty(cap, dtype=np.float64)
+    hc = np.empty(cap, dtype=np.int64)
+    d_off = np.array([1, -1, w2, -w2, w2 + 1, w2 - 1, -w2 + 1, -w2 - 1], dtype=np.int64)
+    d_row = np.array([0, 0, 1, -1, 1, 1, -1, -1], dtype=np.int64)
+    d_col = np.array([1, -1, 0, 0, 1, -1, 1, -1], dtype=np.int64)
+    eps = 1e-9
+    sr, sc = s_idx // w2, s_idx % w2
+    g[s_idx] = 0.0
+    hf[0] = math.sqrt(float((sr - gr) ** 2 + (sc - gc) ** 2))
+    hc[0] = s_idx
+    slot[s_idx] = 0
+    size = 1
     expansions = 0
-    n_, s_ = -w2, w2
-    while heap:
-        entry = pop(heap)
-        cur = entry[1]
-        if closed[cur]:
-            continue
+    status = _UNREACHABLE
+    while size > 0:
+        cur = hc[0]
         if cur == g_idx:
-            return PlanResult("ok", _walk_back(parent, cur, w2), g[cur], expansions)
-        if expansions >= max_expansions:
-            return PlanResult("capped", expansions=expansions,
-                              reason=f"A* expansion cap of {max_expansions} reached before the goal")
-        if expansions == switch_after and len(heap) >= WAVE_MIN_OPEN:
-            heap.append(entry)                  # not expanded yet: it stays open
-            return _wave(free, w2, g_idx, g, parent, closed, heap, expansions, max_expansions)
-        closed[cur] = 1
-        expansions += 1
-        gc0 = g[cur]
-        r, c = divmod(cur, w2)
-        dy, dx = r - gr, c - gc
-        fe, fw, fs, fn = free[cur + 1], free[cur - 1], free[cur + s_], free[cur + n_]
-        # cardinal moves, cost 1
-        if fe:
-            nb, ng = cur + 1, gc0 + 1.0
-            if ng < get(nb, inf) - eps:
-                g[nb] = ng; parent[nb] = cur; x = dx + 1
-                push(heap, (ng + sqrt(x * x + dy * dy) * tie, nb))
-        if fw:
-            nb, ng = cur - 1, gc0 + 1.0
-            if ng < get(nb, inf) - eps:
-                g[nb] = ng; parent[nb] = cur; x = dx - 1
-                push(heap, (ng + sqrt(x * x + dy * dy) * tie, nb))
-        if fs:
-            nb, ng = cur + s_, gc0 + 1.0
-            if ng < get(nb, inf) - eps:
-                g[nb] = ng; parent[nb] = cur; y = dy + 1
-                push(heap, (ng + sqrt(dx * dx + y * y) * tie, nb))
-        if fn:
-            nb, ng = cur + n_, gc0 + 1.0
-            if ng < get(nb, inf) - eps:
-                g[nb] = ng; parent[nb] = cur; y = dy - 1
-                push(heap, (ng + sqrt(dx * dx + y * y) * tie, nb))
-        # diagonal moves, cost sqrt(2): not between two blocked side cells
-        if fs or fe:
-            nb = cur + s_ + 1
-            if free[nb]:
-                ng = gc0 + d2
-                if ng < get(nb, inf) - eps:
-                    g[nb] = ng; parent[nb] = cur; x = dx + 1; y = dy + 1
-                    push(heap, (ng + sqrt(x * x + y * y) * tie, nb))
-        if fs or fw:
-            nb = cur + s_ - 1
-            if free[nb]:
-                ng = gc0 + d2
-                if ng < get(nb, inf) - eps:
-                    g[nb] = ng; parent[nb] = cur; x = dx - 1; y = dy + 1
-                    push(heap, (ng + sqrt(x * x + y * y) * tie, nb))
-        if fn or fe:
-            nb = cur + n_ + 1
-            if free[nb]:
-                ng = gc0 + d2
-                if ng < get(nb, inf) - eps:
-                    g[nb] = ng; parent[nb] = cur; x = dx + 1; y = dy - 1
-                    push(heap, (ng + sqrt(x * x + y * y) * tie, nb))
-        if fn or fw:
-            nb = cur + n_ - 1
-            if free[nb]:
-                ng = gc0 + d2
-                if ng < get(nb, inf) - eps:
-                    g[nb] = ng; parent[nb] = cur; x = dx - 1; y = dy - 1
-                    push(heap, (ng + sqrt(x * x + y * y) * tie, nb))
-    return PlanResult("unreachable", expansions=expansions,
-                      reason=f"goal {(gr - 1, gc - 1)} is not reachable from {(sr - 1, sc - 1)} "
-                             f"through free space")
-
-
-def _wave(free_bytes: bytes, w2: int, g_idx: int, g: dict, parent: dict, closed: bytearray,
-          heap: list, expansions: int, max_expansions: int) -> PlanResult:
-    """Finish a search in batches: every open cell in the lowest band of ``f`` at once.
-
-    A search that floods a wide area spends its time on thousands of single
-    expansions; here each round expands a whole band of ``WAVE_BAND`` in ``f``
-    (open cells are kept in buckets by ``floor(f / WAVE_BAND)``) with a dozen
-    numpy calls. Cells of one band can still improve one another, so this is
-    label-correcting A*: a cell whose cost drops re-enters the open set, and the
-    search ends when the goal's cost is no more than the lower edge of the lowest
-    non-empty band. With an admissible heuristic that is optimal — some cell of
-    every optimal path sits in the open set with its optimal cost and ``f`` at
-    most the optimum. Cells expanded before the hand-over are final (the heap
-    phase is plain A* with a consistent heuristic). The cap counts distinct
-    cells expanded, as in the heap phase (a re-expansion is not a new cell), and
-    is checked band by band: a band that would pass it is not expanded.
-    """
-    n = len(free_bytes)
-    free = np.frombuffer(free_bytes, dtype=np.uint8).astype(bool)
-    gr, gc = divmod(g_idx, w2)
-    off = np.array([1, -1, w2, -w2, w2 + 1, w2 - 1, -w2 + 1, -w2 - 1])
-    side_r = np.array([w2, w2, -w2, -w2])
-    side_c = np.array([1, -1, 1, -1])
-    step = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
-    cost = np.full(n, np.inf)
-    keys = np.fromiter(g.keys(), dtype=np.int64, count=len(g))
-    cost[keys] = np.fromiter(g.values(), dtype=np.float64, count=len(g))
-    par = np.full(n, -1, dtype=np.int64)
-    par[np.fromiter(parent.keys(), dtype=np.int64, count=len(parent))] = \
-        np.fromiter(parent.values(), dtype=np.int64, count=len(parent))
-    done = np.frombuffer(bytes(closed), dtype=np.uint8).astype(bool)
-    mark = np.full(n, -1, dtype=np.int64)        # scratch for de-duplicating without sorting
-    entries = np.array(heap, dtype=np.float64).reshape(-1, 2)
-    cells = entries[:, 1].astype(np.int64)
-    keep = ~done[cells]
-    buckets: dict[int, list[np.ndarray]] = {}
-    _bucket(buckets, cells[keep], entries[keep, 0], 0)
-    while buckets:
-        k = min(buckets)
-        if cost[g_idx] <= k * WAVE_BAND + 1e-9:
+            status = _OK
             break
-        batch = _distinct(np.concatenate(buckets.pop(k)), mark)
-        first_time = batch[~done[batch]]
-        if expansions + first_time.size > max_expansions:
-            return PlanResult("capped", expansions=expansions,
-                              reason=f"A* expansion cap of {max_expansions} reached before the goal")
-        expansions += first_time.size
-        done[first_time] = True
-        nb = batch[:, None] + off
-        ok = free[nb]
-        ok[:, 4:] &= free[batch[:, None] + side_r] | free[batch[:, None] + side_c]
-        rows, dirs = np.nonzero(ok)
-        src = batch[rows]
-        nb = nb[rows, dirs]
-        cand = cost[src] + step[dirs]
-        better = cand < cost[nb] - 1e-9
-        if not better.any():
-            continue
-        nb, cand, src = nb[better], cand[better], src[better]
-        np.minimum.at(cost, nb, cand)
-        won = cand == cost[nb]                      # the cheapest offer (any one of equal ties)
-        par[nb[won]] = src[won]
-        improved = _distinct(nb[won], mark)
-        r, c = np.divmod(improved, w2)
-        _bucket(buckets, improved, cost[improved] + np.hypot(r - gr, c - gc) * TIE, k)
-    if not np.isfinite(cost[g_idx]):
-        return PlanResult("unreachable", expansions=expansions,
-                          reason=f"goal {(gr - 1, gc - 1)} is not reachable through free space")
-    path = []
+        if expansions >= max_expansions:
+            status = _CAPPED
+            break
+        slot[cur] = -2                          # pop: the last entry sifts down from the top
+        size -= 1
+        if size > 0:
+            lf, lc = hf[size], hc[size]
+            i = 0
+            while True:
+                m = 2 * i + 1
+                if m >= size:
+                    break
+                if m + 1 < size and hf[m + 1] < hf[m]:
+                    m += 1
+                if not hf[m] < lf:
+                    break
+                hf[i], hc[i] = hf[m], hc[m]
+                slot[hc[i]] = i
+                i = m
+            hf[i], hc[i] = lf, lc
+            slot[lc] = i
+        expansions += 1
+        g0 = g[cur]
+        dy, dx = cur // w2 - gr, cur % w2 - gc
+        for k in range(8):
+            nb = cur + d_off[k]
+            if not free[nb]:
+                continue
+            at = slot[nb]
+            if at == -2:                        # closed: final (the heuristic is consistent)
+                continue
+            if k < 4:
+                ng = g0 + 1.0
+            elif free[cur + d_off[k] - d_col[k]] or free[cur + d_col[k]]:
+                ng = g0 + SQRT2                 # not between two blocked side cells
+            else:
+                continue
+            if not ng < g[nb] - eps:
+                continue
+            g[nb] = ng
+            parent[nb] = cur
+            y, x = dy + d_row[k], dx + d_col[k]
+            f = ng + math.sqrt(float(x * x + y * y)) * TIE
+            if at == -1:                        # a new entry at the bottom ...
+                if size == cap:
+                    cap *= 2
+                    hf2 = np.empty(cap, dtype=np.float64)
+                    hc2 = np.empty(cap, dtype=np.int64)
+                    hf2[:size] = hf[:size]
+                    hc2[:size] = hc[:size]
+                    hf, hc = hf2, hc2
+                i = size
+                size += 1
+            else:                               # ... or a lower f for an open one
+                i = at
+            while i > 0:                        # sift up
+                p = (i - 1) >> 1
+                if not f < hf[p]:
+                    break
+                hf[i], hc[i] = hf[p], hc[p]
+                slot[hc[i]] = i
+                i = p
+            hf[i], hc[i] = f, nb
+            slot[nb] = i
+    if status != _OK:
+        return status, np.inf, expansions, np.empty(0, dtype=np.int64)
+    length = 0
     cur = g_idx
     while cur != -1:
-        r, c = divmod(int(cur), w2)
-        path.append((r - 1, c - 1))
-        cur = par[cur]
-    path.reverse()
-    return PlanResult("ok", path, float(cost[g_idx]), expansions)
-
-
-def _distinct(cells: np.ndarray, mark: np.ndarray) -> np.ndarray:
-    """``cells`` without repeats (first occurrences, in order), in O(n) using the scratch ``mark``."""
-    pos = np.arange(cells.size)
-    mark[cells] = pos
-    return cells[mark[cells] == pos]
-
-
-def _bucket(buckets: dict, cells: np.ndarray, f: np.ndarray, lowest: int) -> None:
-    """File open ``cells`` by ``floor(f / WAVE_BAND)``, never below band ``lowest`` (rounding)."""
-    if cells.size == 0:
-        return
-    ids = np.maximum(np.floor(f / WAVE_BAND).astype(np.int64), lowest)
-    lo, hi = int(ids.min()), int(ids.max())
-    if lo == hi:
-        buckets.setdefault(lo, []).append(cells)
-        return
-    for b in range(lo, hi + 1):                # new cells span a few bands: f grows by <= sqrt(2)
-        part = cells[ids == b]
-        if part.size:
-            buckets.setdefault(b, []).append(part)
-
-
-def _walk_back(parent: dict[int, int], cur: int, w2: int) -> list[tuple[int, int]]:
-    path = []
-    while cur != -1:
-        r, c = divmod(cur, w2)
-        path.append((r - 1, c - 1))
+        length += 1
         cur = parent[cur]
-    path.reverse()
-    return path
+    path = np.empty(length, dtype=np.int64)
+    cur = g_idx
+    for j in range(length - 1, -1, -1):
+        path[j] = cur
+        cur = parent[cur]
+    return status, g[g_idx], expansions, path
+
+
+_jitted = None
+_jit_lock = threading.Lock()
+
+
+def _compiled():
+    """:func:`_search` compiled by ``numba.njit(cache=True, nogil=True)``, made on first use.
+
+    numba is imported here rather than at module import (it adds about 0.2 s).
+    When no cache directory is writable (numba refuses ``cache=True``: read-only
+    install, no writable home or ``NUMBA_CACHE_DIR``) it compiles without the
+    cache, in every process.
+    """
+    global _jitted
+    if _jitted is None:
+        with _jit_lock:
+            if _jitted is None:
+                import numba
+                try:
+                    _jitted = numba.njit(cache=True, nogil=True)(_search)
+                except RuntimeError as e:        # "cannot cache function ...: no locator available"
+                    log.warning("A* compiled without numba's cache (%s); set NUMBA_CACHE_DIR to a "
+                                "writable directory to keep the compiled search between runs", e)
+                    _jitted = numba.njit(nogil=True)(_search)
+    return _jitted
 
 
 def path_cost(path: list[tuple[int, int]]) -> float:

@@ -1,4 +1,4 @@
-"""A*: optimal cost against a reference Dijkstra, the expansion cap, inflation, the corner rule."""
+"""A*: optimal cost against a reference Dijkstra, the expansion cap, inflation, the corner rule, compiling."""
 
 import math
 
@@ -162,11 +162,8 @@ def test_plan_path_in_world_coordinates_moves_start_and_goal_out_of_the_margin()
 
 
 @pytest.mark.parametrize("seed", range(12))
-def test_batched_continuation_is_optimal_too(monkeypatch, seed):
-    """Force the hand-over to the batched (label-correcting) phase after a few expansions."""
-    from fetchd.navigation import astar
-    monkeypatch.setattr(astar, "WAVE_AFTER", 5)
-    monkeypatch.setattr(astar, "WAVE_MIN_OPEN", 1)
+def test_cost_equals_reference_optimum_on_larger_grids(seed):
+    """Wider fronts than 40 x 40: many open cells get cheaper while queued (moved up the heap in place)."""
     blocked = random_grid(seed, n=60, density=0.25)
     start, goal = (0, 0), (59, 59)
     ref = dijkstra_cost(blocked, start, goal)
@@ -179,14 +176,42 @@ def test_batched_continuation_is_optimal_too(monkeypatch, seed):
         assert_valid_path(blocked, res.path, start, goal)
 
 
-def test_batched_continuation_honours_the_cap(monkeypatch):
-    from fetchd.navigation import astar
-    monkeypatch.setattr(astar, "WAVE_AFTER", 100)
-    blocked = np.zeros((300, 300), bool)
-    blocked[:, 150] = True
-    res = plan(blocked, (150, 10), (150, 290), max_expansions=5000)
-    assert res.status == "capped" and 4000 < res.expansions <= 5000
-    assert plan(blocked, (150, 10), (150, 290), max_expansions=10 ** 6).status == "unreachable"
+def test_wide_search_on_a_300_grid():
     open_grid = np.zeros((300, 300), bool)
-    wide = plan(open_grid, (10, 20), (280, 200))
+    wide = plan(open_grid, (10, 20), (280, 200))           # floods thousands of cells (Euclidean h)
     assert wide.ok and wide.cost == pytest.approx(180 * SQRT2 + 90)
+    assert 1000 < wide.expansions <= 50000
+    assert_valid_path(open_grid, wide.path, (10, 20), (280, 200))
+    capped = plan(open_grid, (10, 20), (280, 200), max_expansions=wide.expansions - 1)
+    assert capped.status == "capped" and capped.expansions == wide.expansions - 1
+
+
+def test_warm_up_compiles_the_search_without_gil():
+    from fetchd.navigation import astar
+    assert astar.warm_up() >= 0.0
+    compiled = astar._compiled()
+    assert compiled is astar._compiled()                   # compiled once per process
+    assert compiled.targetoptions.get("nogil") is True     # the control loop keeps running meanwhile
+    assert plan(np.zeros((3, 3), bool), (0, 0), (2, 2)).expansions == 2
+
+
+def test_compiles_without_the_cache_where_no_cache_directory_is_writable(monkeypatch, caplog):
+    """numba refuses cache=True (RuntimeError) when neither __pycache__ nor a cache dir is writable."""
+    import sys
+    import types
+
+    from fetchd.navigation import astar
+    asked = []
+
+    def njit(**options):
+        asked.append(options)
+        if options.get("cache"):
+            raise RuntimeError("cannot cache function '_search': no locator available for file 'astar.py'")
+        return lambda fn: ("compiled", fn, options)
+
+    monkeypatch.setitem(sys.modules, "numba", types.SimpleNamespace(njit=njit))
+    monkeypatch.setattr(astar, "_jitted", None)
+    with caplog.at_level("WARNING", logger="fetchd.navigation.astar"):
+        assert astar._compiled() == ("compiled", astar._search, {"nogil": True})
+    assert asked == [{"cache": True, "nogil": True}, {"nogil": True}]
+    assert "without numba's cache" in caplog.text and "NUMBA_CACHE_DIR" in caplog.text
