@@ -62,12 +62,12 @@ def _goto(args: argparse.Namespace, ctl: Ctl) -> int:
 
 
 def _approach_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("target", help="COCO class, e.g. cup or 'sports ball'")
+    p.add_argument("target", help="COCO class (cup, 'sports ball'), a tag bin (tag:ID) or a person (person:NAME)")
     p.add_argument("--mode", choices=("mapped", "vision"), help="navigation mode (default: the daemon's)")
     _wait_arg(p)
 
 
-@subcommand("approach", "search for an object and approach it", _approach_args)
+@subcommand("approach", "search for an object, tag bin or person and approach it", _approach_args)
 def _approach(args: argparse.Namespace, ctl: Ctl) -> int:
     return _run(ctl, "approach", {"target": args.target, "mode": args.mode}, args.wait)
 

@@ -26,6 +26,7 @@ from ..perception.worker import PerceptionWorker
 from .methods import MethodTable, robot_methods
 from .nav_methods import register_navigation
 from .perception_setup import make_perception
+from ..navigation import astar
 from ..navigation.navigator import Navigator
 from .server import RpcServer
 from .systemd import Notifier, watchdog_interval
@@ -81,6 +82,9 @@ class Daemon:
         self.poses = PoseBuffer()
         self.robot.tick_hooks.append(lambda now: self.poses.add(self.robot.odometry))
         self.perception = make_perception(self.config, self.drivers, self.poses, self.events)
+        # compile the planner now (seconds on a cold numba cache, holding the GIL), not on the
+        # first plan with the control loop running and the robot moving
+        log.info("A* planner ready in %.2f s", astar.warm_up())
         self.robot.start()
         if not self.robot.wait_running(START_TIMEOUT):
             raise FetchdError(f"the control loop did not tick within {START_TIMEOUT} s of start-up"

@@ -407,6 +407,14 @@ class Navigator:
         if job.phase in ("scan", "explore"):
             job.phase = "approach"
             self.robot.stop_base()
+        if job.creep_best is not None and approach.goal is not None:
+            # closing the last centimetres on the estimate: a target this near may be too low or
+            # too big for the camera to hold (a bin's tag fills the view), so losing sight of it
+            # is no failure here; the creep's own progress timeout ends a creep that is stuck
+            if confirmed is not None:
+                approach.goal = (confirmed.position[0], confirmed.position[1])
+            box = sighting.box if sighting is not None else None
+            return self._creep(job, pose, approach.goal, forward_clearance(frame, self.config, box).distance, now)
         cmd = approach.update(now, pose, sighting)
         if cmd.kind == "failed" and confirmed is not None and job.restarts < MAX_APPROACH_RESTARTS:
             # out of view for a while (the path turned away from it), but perception still
@@ -512,6 +520,11 @@ class Navigator:
 
     # -- commands and results ------------------------------------------------------------
     def _apply(self, job: Job, cmd: Command) -> None:
+        last = self.last_command
+        if last is None or (last.kind, last.reason) != (cmd.kind, cmd.reason):
+            pose = self.robot.odometry.pose
+            log.debug("navigation t=%.1f at (%.2f, %.2f, %.0f deg) %s: %s", self.clock.now(), pose.x, pose.y,
+                      math.degrees(pose.theta), cmd.kind, cmd.reason)
         self.last_command = cmd
         if cmd.kind in ("reached", "failed"):
             self._finish(cmd.kind, cmd.reason)

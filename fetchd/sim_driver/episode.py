@@ -69,10 +69,20 @@ def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str
     robot = final["robot"]
     samples.append((robot["x"], robot["y"]))
     driven = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(samples, samples[1:]))
-    objects = [o for o in final["objects"] if o["class"] == target]
-    distance = min((math.hypot(o["x"] - robot["x"], o["y"] - robot["y"]) for o in objects),
+    distance = min((math.hypot(x - robot["x"], y - robot["y"]) for x, y in _truth_spots(final, target)),
                    default=math.inf)
     ev = results[0] if results else {"result": "timeout", "reason": f"no result in {wall_timeout} s",
                                      "sim_time": float("nan"), "map": None}
     return Episode(target, mode, ev["result"], ev["reason"], distance, float(ev.get("sim_time", math.nan)),
                    time.monotonic() - t0, driven, ev.get("map"))
+
+
+def _truth_spots(truth: Mapping[str, Any], target: str) -> list[tuple[float, float]]:
+    """Where the target really is: objects of the class, the tag of bin N, person NAME's centre."""
+    if target.startswith("tag:"):
+        tag = int(target.split(":", 1)[1])
+        return [(b["tag_x"], b["tag_y"]) for b in truth["bins"] if b["tag_id"] == tag]
+    if target.startswith("person:"):
+        who = target.split(":", 1)[1]
+        return [(p["x"], p["y"]) for p in truth["people"] if p["face"] == who]
+    return [(o["x"], o["y"]) for o in truth["objects"] if o["class"] == target]

@@ -61,7 +61,13 @@ class GroundTruth:
                 for person in self.sim.spec.people]
 
     def bins(self) -> list[dict]:
-        return [{"name": b.name, "tag_id": b.tag_id, "x": b.x, "y": b.y} for b in self.sim.spec.bins]
+        """Each bin's centre and the centre of the tag on its +x face (what an approach aims at)."""
+        out = []
+        for b in self.sim.spec.bins:
+            off = b.size[0] / 2
+            out.append({"name": b.name, "tag_id": b.tag_id, "x": b.x, "y": b.y,
+                        "tag_x": b.x + off * math.cos(b.yaw), "tag_y": b.y + off * math.sin(b.yaw)})
+        return out
 
     def held(self) -> str | None:
         """The object touched by both fingers and by nothing else but the robot, if any."""
