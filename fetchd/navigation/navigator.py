@@ -201,7 +201,8 @@ class Navigator:
         self.follower.clear()
         self.path = []
         self.blacklist.release()
-        job.tilt = kind_of(job.target, self.cfg).tilt
+        kind = kind_of(job.target, self.cfg)
+        job.tilt = kind.tilt if job.mode == "vision" else kind.scan_tilt
         try:
             self.robot.move_head(0.0, job.tilt, None, source="nav")
         except CommandRejected as exc:
@@ -282,6 +283,9 @@ class Navigator:
             # vision mode steers by the image alone: keep the target in it down to the standoff
             # (the mapped approach closes the last metre on its map estimate instead)
             self._aim_head(job, pose)
+        elif job.kind == "approach":
+            kind = kind_of(job.target, self.cfg)
+            self._tilt(job, kind.scan_tilt if job.phase == "scan" else kind.drive_tilt)
         if now < job.recover_until:
             return Command("drive", BACKUP_SPEED, 0.0, float(self.cfg["command_duration"]),
                            "backing away from an obstacle too near to map")
@@ -415,6 +419,13 @@ class Navigator:
                 approach.goal = (confirmed.position[0], confirmed.position[1])
             box = sighting.box if sighting is not None else None
             return self._creep(job, pose, approach.goal, forward_clearance(frame, self.config, box).distance, now)
+        if confirmed is not None and (not kind_of(job.target, self.cfg).seen_while_driving
+                                      or self._detouring(pose, confirmed.position, frame)):
+            # the camera is not pointed at the target, by design: the head looks down while
+            # driving to a face, or the path leads around a table or through a door. Approach
+            # the confirmed estimate as if it were in view and centred, so the re-centring and
+            # lost-sight rules (meant for the straight run at the target) do not fight the path
+            sighting = Sighting(now, 0.0, 0.0, 1.0, (confirmed.position[0], confirmed.position[1]))
         cmd = approach.update(now, pose, sighting)
         if cmd.kind == "failed" and confirmed is not None and job.restarts < MAX_APPROACH_RESTARTS:
             # out of view for a while (the path turned away from it), but perception still
@@ -450,6 +461,19 @@ class Navigator:
             approach.request_replan()
             return stop("stop", fcmd.reason)
         return cmd
+
+    def _detouring(self, pose: Pose2D, target, frame: RGBDFrame) -> bool:
+        """Whether the path in hand first leads off the target's bearing by more than the
+        re-centring threshold (``drift_stop_px`` in angle): turning onto such a leg would
+        push the target off centre, the drift rule would turn back to it, replan, and the
+        two would take turns for ever (seen in the simulator around tables)."""
+        tol = float(self.cfg["waypoint_tolerance"])
+        ahead = [w for w in self.follower.remaining if math.hypot(w[0] - pose.x, w[1] - pose.y) > tol]
+        if not ahead:
+            return False
+        wx, wy = ahead[0]
+        off = wrap_angle(math.atan2(wy - pose.y, wx - pose.x) - math.atan2(target[1] - pose.y, target[0] - pose.x))
+        return abs(off) > math.atan2(float(self.cfg["drift_stop_px"]), frame.intrinsics.fx)
 
     def _follow(self, now: float, pose: Pose2D, clearance: float) -> Command:
         """The follower's command, with the reactive depth check applied to forward motion only
@@ -501,7 +525,9 @@ class Navigator:
         near = best is not None and math.hypot(best.position[0] - pose.x,
                                                best.position[1] - pose.y) < NEAR_RANGE
         kind = kind_of(job.target, self.cfg)
-        tilt = kind.near_tilt if near else kind.tilt
+        self._tilt(job, kind.near_tilt if near else kind.tilt)
+
+    def _tilt(self, job: Job, tilt: float) -> None:
         if tilt != job.tilt:
             job.tilt = tilt
             self.robot.move_head(0.0, tilt, None, source="nav")

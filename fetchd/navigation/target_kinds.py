@@ -7,10 +7,16 @@ they are seen and how near the robot should come:
 * objects and tag bins sit low (the floor, a table, a bin's side), so the head
   looks down while searching and further down once the target is near, and the
   robot stops at ``navigation.standoff``;
-* a person is recognised by the face, about 1.6 m up: the head looks *up*
-  (a face the camera never sees cannot be recognised), further up when near so
-  the face stays in view, and the robot stops at ``navigation.person_standoff``
-  — a hand-over distance, not the grasping one.
+* a person is recognised by the face, about 1.6 m up, which a camera looking
+  down at the floor never sees; but a camera looking up no longer sees the low
+  obstacles ahead, and a robot driving blind into a chair spins its wheels and
+  ruins its odometry (seen in the simulator). So in mapped mode the head looks
+  up only while the robot turns in place (the 360° scans, where faces are
+  found) and down whenever it drives; the approach then closes in on the
+  person's map estimate rather than on a face in view. Vision mode steers by
+  the face, so there it looks up throughout (further when near) and relies on
+  the reactive check seeing the person's body. The robot stops at
+  ``navigation.person_standoff``, a hand-over distance, not the grasping one.
 """
 
 from __future__ import annotations
@@ -26,18 +32,30 @@ NEAR_RANGE = 1.2
 
 @dataclass(frozen=True)
 class TargetKind:
-    """The head tilts and standoff (m) for one target."""
+    """The head tilts (rad) and standoff (m) for one target.
+
+    ``scan_tilt`` while turning in place to look around, ``drive_tilt`` while
+    driving in mapped mode, ``tilt``/``near_tilt`` in vision mode (far, and
+    within NEAR_RANGE).
+    """
 
     kind: str            # object | tag | person
+    scan_tilt: float
+    drive_tilt: float
     tilt: float
     near_tilt: float
     standoff: float
+
+    @property
+    def seen_while_driving(self) -> bool:
+        """Whether mapped mode keeps the target in view as it drives (else it uses the estimate)."""
+        return self.drive_tilt == self.scan_tilt
 
 
 def kind_of(target: str | None, cfg: Mapping) -> TargetKind:
     """The :class:`TargetKind` of ``target`` (None: a goal with no target, e.g. ``goto``)."""
     name = target or ""
     if name.startswith("person:"):
-        return TargetKind("person", FACE_TILT, FACE_NEAR_TILT, float(cfg["person_standoff"]))
+        return TargetKind("person", FACE_TILT, LOW_TILT, FACE_TILT, FACE_NEAR_TILT, float(cfg["person_standoff"]))
     kind = "tag" if name.startswith("tag:") else "object"
-    return TargetKind(kind, LOW_TILT, LOW_NEAR_TILT, float(cfg["standoff"]))
+    return TargetKind(kind, LOW_TILT, LOW_TILT, LOW_TILT, LOW_NEAR_TILT, float(cfg["standoff"]))

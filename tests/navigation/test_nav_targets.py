@@ -82,6 +82,10 @@ def test_the_approach_method_rejects_bad_targets_and_never_starts_a_job():
 def test_each_kind_of_target_has_its_tilt_and_standoff():
     cfg = config_mod.load(overrides={"navigation": {"standoff": 0.35, "person_standoff": 0.9}})["navigation"]
     person, tag, obj = kind_of("person:astronaut", cfg), kind_of("tag:0", cfg), kind_of("cup", cfg)
-    assert person.standoff == 0.9 and person.tilt == FACE_TILT > 0 and person.near_tilt > person.tilt
-    assert tag.standoff == obj.standoff == 0.35 and obj.tilt == LOW_TILT < 0 and obj.near_tilt < obj.tilt
+    assert person.standoff == 0.9 and person.tilt == person.scan_tilt == FACE_TILT > 0
+    assert person.near_tilt > person.tilt, "vision mode looks further up as a face comes near"
+    assert person.drive_tilt == LOW_TILT and not person.seen_while_driving, \
+        "mapped mode drives looking at the floor ahead, not at faces"
+    assert tag.standoff == obj.standoff == 0.35 and obj.tilt == obj.scan_tilt == obj.drive_tilt == LOW_TILT < 0
+    assert obj.near_tilt < obj.tilt and obj.seen_while_driving and tag.seen_while_driving
     assert kind_of(None, cfg).kind == "object"
