@@ -26,7 +26,7 @@ from typing import Mapping
 
 #: head tilts, rad (negative looks down): searching, and within NEAR_RANGE of the target
 LOW_TILT, LOW_NEAR_TILT = -0.35, -0.75
-FACE_TILT, FACE_NEAR_TILT = 0.3, 0.6
+FACE_TILT, FACE_NEAR_TILT = 0.45, 0.7
 NEAR_RANGE = 1.2
 
 

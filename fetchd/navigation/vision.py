@@ -4,8 +4,15 @@ The fallback for when the mapped mode fails (or is not wanted): it needs only
 the detector and the depth at the target. States:
 
 * ``scanning`` — turn in place at ``vision_scan_rate`` until the target is
-  seen; a whole turn (2π of odometry heading) without a sighting fails, since
-  the target is not in view of this spot.
+  seen, noting how open the view is at each heading (the reactive check's
+  corridor depth). A whole turn (2π of odometry heading) without a sighting
+  means the target is not in view of this spot: the robot *roams* to another
+  (below), up to ``vision_roam_legs`` times, then fails.
+* ``roaming`` — turn to the most open heading of the last scan (not back the
+  way it came) and drive straight along it for ``vision_roam_dist`` or until
+  the reactive check stops it, then scan again. It is the least a robot with
+  no map can do to look round a corner (the original fallback failed whenever
+  the target was in another room); a sighting on the way starts driving.
 * ``driving`` — steer to keep the target centred (``heading_gain`` × bearing)
   and drive at ``vision_speed``, ramping down linearly inside
   ``vision_slow_dist`` of the standoff. A target more than ``drift_stop_px`` off
@@ -36,6 +43,12 @@ from .sighting import Sighting
 TARGET_MARGIN = 0.10
 #: slowest fraction of vision_speed inside the slow-down zone (so the robot does not stall short)
 MIN_SPEED_FRACTION = 0.25
+#: roaming avoids headings within this of the way the last leg came from (rad)
+ROAM_AVOID_BACK = math.radians(60)
+#: a heading is open enough to roam along when its corridor is clear this far past the roam distance
+ROAM_MIN_OPEN = 0.5
+#: roaming turns in place until its heading is within this (rad), then drives
+ROAM_ALIGNED = 0.15
 
 
 class VisionNavigator:
@@ -55,9 +68,15 @@ class VisionNavigator:
         self.blocked_timeout = float(cfg["vision_blocked_timeout"])
         self.stop_dist = float(cfg["reactive_stop_dist"])
         self.duration = float(cfg["command_duration"])
+        self.roam_legs = int(cfg["vision_roam_legs"])
+        self.roam_dist = float(cfg["vision_roam_dist"])
         self.state = "scanning"
         self.reason = ""
         self.last: Sighting | None = None
+        self.legs = 0                                 # roaming legs driven so far
+        self._views: list[tuple[float, float]] = []   # (heading, corridor depth) seen while scanning
+        self._leg: tuple[float, float, float] | None = None   # heading, start x, start y
+        self._came_from: float | None = None
         self._scanned = 0.0
         self._last_theta: float | None = None
         self._blocked_since: float | None = None
@@ -70,14 +89,16 @@ class VisionNavigator:
         if sighting is not None:
             self.last = sighting
         seen = self.last is not None and now - self.last.stamp <= self.lost_timeout
-        if self.state == "scanning":
+        if self.state in ("scanning", "roaming"):
             if seen:
                 self.state = "driving"
+            elif self.state == "roaming":
+                return self._roam(pose, clearance)
             else:
-                return self._scan(pose)
+                return self._scan(pose, clearance)
         elif not seen:
             self._enter_scan(pose)
-            return self._scan(pose)
+            return self._scan(pose, clearance)
         return self._drive(now, clearance)
 
     # -- scanning -----------------------------------------------------------------
@@ -87,15 +108,56 @@ class VisionNavigator:
         self._last_theta = pose.theta
         self._blocked_since = None
         self._centring = False
+        self._views = []
 
-    def _scan(self, pose: Pose2D) -> Command:
+    def _scan(self, pose: Pose2D, clearance: float = math.inf) -> Command:
         if self._last_theta is not None:
             self._scanned += abs(wrap_angle(pose.theta - self._last_theta))
         self._last_theta = pose.theta
+        self._views.append((pose.theta, clearance))
         if self._scanned >= 2.0 * math.pi:
-            return self._end("failed", "target not seen in a full turn")
+            spots = f" from {self.legs + 1} spots" if self.legs else ""
+            if self.legs >= self.roam_legs:
+                return self._end("failed", f"target not seen in a full turn{spots}")
+            heading = self._open_heading()
+            if heading is None:
+                return self._end("failed", f"target not seen in a full turn{spots}, and no open "
+                                           f"direction to look from elsewhere")
+            self.legs += 1
+            self.state = "roaming"
+            self._leg = (heading, pose.x, pose.y)
+            return self._roam(pose, clearance)
         return Command("drive", 0.0, self.scan_rate, self.duration,
                        f"scanning for the target ({math.degrees(self._scanned):.0f} deg turned)")
+
+    # -- roaming ----------------------------------------------------------------------
+    def _open_heading(self) -> float | None:
+        """The most open heading of the last scan, not back the way the last leg came."""
+        need = self.roam_dist + ROAM_MIN_OPEN
+        best, best_open = None, need
+        for heading, open_m in self._views:
+            if self._came_from is not None and abs(wrap_angle(heading - self._came_from)) < ROAM_AVOID_BACK:
+                continue
+            if open_m >= best_open and (best is None or open_m > best_open):
+                best, best_open = heading, open_m
+        return best
+
+    def _roam(self, pose: Pose2D, clearance: float) -> Command:
+        heading, x0, y0 = self._leg
+        err = wrap_angle(heading - pose.theta)
+        if abs(err) > ROAM_ALIGNED:
+            return Command("drive", 0.0, math.copysign(self.max_turn, err), self.duration,
+                           f"turning to roam (leg {self.legs} of {self.roam_legs})")
+        travelled = math.hypot(pose.x - x0, pose.y - y0)
+        if travelled >= self.roam_dist or clearance < self.stop_dist:
+            self._came_from = wrap_angle(heading + math.pi)
+            self._enter_scan(pose)
+            why = "obstacle ahead" if clearance < self.stop_dist else f"{travelled:.1f} m on"
+            return stop("stop", f"roamed {why}; scanning from here")
+        angular = max(-self.max_turn, min(self.max_turn, self.gain * err))
+        return Command("drive", self.speed, angular, self.duration,
+                       f"roaming to look from elsewhere (leg {self.legs} of {self.roam_legs}, "
+                       f"{travelled:.1f} of {self.roam_dist:g} m)")
 
     # -- driving --------------------------------------------------------------------
     def _drive(self, now: float, clearance: float) -> Command:

@@ -21,6 +21,14 @@ earlier encoding at most ``faces.reuse_s`` old by the frames' stamps) keeps
 that identity without being encoded again. A person standing in view is then
 re-encoded once per ``reuse_s`` instead of on every frame; one who walks in,
 moves fast or swaps places with another gets a fresh encoding.
+
+Faces across a room are small: HOG finds faces down to about 40 pixels (with
+``faces.upsample`` 1), which a 640×480 camera gives at 2 m. Upsampling the
+whole frame again would cost four times as much, so when the object detector
+has found people in the frame, their head regions (the top of each ``person``
+box) are also searched at ``HEAD_SCALE`` × their size, which finds faces about
+twice as far away for a fraction of a full-frame pass. A face found both ways
+is kept once, from the full frame.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ import threading
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
+import cv2
 import numpy as np
 
 from ..drivers.types import RGBDFrame
@@ -153,6 +162,28 @@ class RateLimiter:
             return False
 
 
+#: head regions of person boxes are searched enlarged this many times
+HEAD_SCALE = 2.0
+#: the head region: this fraction of a person box's height from its top, widened on each side
+HEAD_HEIGHT, HEAD_WIDEN = 0.3, 0.15
+#: a head region bigger than this (px, either side) needs no enlarging: the full frame finds it
+HEAD_MAX_PX = 320
+
+
+def head_region(box, shape) -> tuple[int, int, int, int] | None:
+    """The head region (x1, y1, x2, y2 pixels) of a ``person`` box in an image of ``shape``.
+
+    None when the region is empty or large enough for the full-frame pass.
+    """
+    x1, y1, x2, y2 = (float(v) for v in box)
+    w, h = x2 - x1, y2 - y1
+    rx1, rx2 = max(0, int(x1 - HEAD_WIDEN * w)), min(shape[1], int(math.ceil(x2 + HEAD_WIDEN * w)))
+    ry1, ry2 = max(0, int(y1 - 0.05 * h)), min(shape[0], int(math.ceil(y1 + HEAD_HEIGHT * h)))
+    if rx2 - rx1 < 8 or ry2 - ry1 < 8 or max(rx2 - rx1, ry2 - ry1) > HEAD_MAX_PX:
+        return None
+    return rx1, ry1, rx2, ry2
+
+
 class FaceRecogniser:
     """Names the faces in frames, against a face set, at a limited rate (one worker owns it)."""
 
@@ -189,31 +220,53 @@ class FaceRecogniser:
         self._recent = []
         return self.known
 
-    def recognise(self, rgb: np.ndarray, stamp: float | None = None) -> list[FaceDetection]:
+    def recognise(self, rgb: np.ndarray, stamp: float | None = None,
+                  people: Sequence[tuple[float, float, float, float]] = ()) -> list[FaceDetection]:
         """Every face in an RGB image, largest first (no rate limit).
 
         With a ``stamp``, faces that stayed put keep their recent identity (see
-        the module docstring); without one, every face is encoded.
+        the module docstring); without one, every face is encoded. ``people``
+        are ``person`` boxes from the object detector, whose head regions are
+        searched enlarged as well.
         """
-        located = [(left, top, right, bottom) for (top, right, bottom, left) in self.encoder.locate(rgb)]
+        located = self._locate(rgb, people)
         results: list[tuple[tuple[int, int, int, int], str, float, float | None]] = []
-        todo = []
-        for box in located:
+        todo: dict[int, list] = {}          # source image -> [(frame box, box in that image)]
+        images = {}
+        for box, image, local in located:
             prior = self._prior(box, stamp)
             if prior is None:
-                todo.append(box)
+                todo.setdefault(id(image), []).append((box, local))
+                images[id(image)] = image
             else:
                 results.append((box, prior[1], prior[2], prior[3]))
                 self.reused += 1
-        if todo:
-            encs = self.encoder.encode(rgb, [(t, r, b, l) for (l, t, r, b) in todo])
-            self.encoded += len(todo)
-            for box, (name, d) in zip(todo, match_faces(encs, self.known, self.tolerance)):
+        for key, items in todo.items():
+            encs = self.encoder.encode(images[key], [(t, r, b, l) for _, (l, t, r, b) in items])
+            self.encoded += len(items)
+            for (box, _), (name, d) in zip(items, match_faces(encs, self.known, self.tolerance)):
                 results.append((box, name, d, stamp))
         if stamp is not None:
             self._recent = [r for r in results if r[3] is not None]
         out = [FaceDetection(box, name, max(0.0, 1.0 - d), d, stamp) for box, name, d, _ in results]
         return sorted(out, key=lambda f: -(f.box[2] - f.box[0]) * (f.box[3] - f.box[1]))
+
+    def _locate(self, rgb: np.ndarray, people) -> list:
+        """(box in the frame, image to encode from, box in that image) for each face found."""
+        found = [((l, t, r, b), rgb, (l, t, r, b)) for (t, r, b, l) in self.encoder.locate(rgb)]
+        for person in people:
+            region = head_region(person, rgb.shape)
+            if region is None:
+                continue
+            x1, y1, x2, y2 = region
+            crop = cv2.resize(rgb[y1:y2, x1:x2], None, fx=HEAD_SCALE, fy=HEAD_SCALE,
+                              interpolation=cv2.INTER_LINEAR)
+            for (t, r, b, l) in self.encoder.locate(crop):
+                box = (x1 + int(l / HEAD_SCALE), y1 + int(t / HEAD_SCALE),
+                       x1 + int(math.ceil(r / HEAD_SCALE)), y1 + int(math.ceil(b / HEAD_SCALE)))
+                if all(_iou(box, f[0]) < 0.3 for f in found):
+                    found.append((box, crop, (l, t, r, b)))
+        return found
 
     def _prior(self, box, stamp):
         """A recent identity for a face at ``box``: (box, name, distance, stamp encoded) or None."""
@@ -230,11 +283,11 @@ class FaceRecogniser:
             self._recent.remove(best)   # one face, one identity: two boxes never share it
         return best
 
-    def process(self, frame: RGBDFrame) -> list[FaceDetection] | None:
+    def process(self, frame: RGBDFrame, people: Sequence = ()) -> list[FaceDetection] | None:
         """:meth:`recognise` on a frame if the rate limit allows; None when the frame is skipped."""
         if not self.limiter.ready(frame.stamp):
             return None
-        return self.recognise(frame.color, frame.stamp)
+        return self.recognise(frame.color, frame.stamp, people)
 
 
 def _iou(a, b) -> float:

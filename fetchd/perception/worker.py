@@ -134,7 +134,11 @@ class PerceptionWorker:
                 found += self._detect_tags(frame)
                 ran = True
         if self.faces is not None:
-            faces = self._recognise_faces(frame)
+            # people the detector found (this frame's, or the last detection's): their heads are
+            # searched closer, so a face across the room is still recognised
+            source = found if ran else self.latest_detections
+            people = [d.box for d in source if d.class_name == "person"]
+            faces = self._recognise_faces(frame, people)
             if faces is not None:
                 found += faces
                 ran = True
@@ -200,9 +204,9 @@ class PerceptionWorker:
                                 confirmed=bool(t and t.confirmed))
         return dets
 
-    def _recognise_faces(self, frame: RGBDFrame) -> list[Detection] | None:
+    def _recognise_faces(self, frame: RGBDFrame, people=()) -> list[Detection] | None:
         """Named faces as ``person:NAME`` detections; None when the recogniser skipped the frame."""
-        faces = self.faces.process(frame)  # None when its own rate limit skips this frame
+        faces = self.faces.process(frame, people)  # None when its own rate limit skips this frame
         if faces is None:
             return None
         named = [f for f in faces if f.name != UNKNOWN]

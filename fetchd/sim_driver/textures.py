@@ -31,7 +31,7 @@ import numpy as np
 FACES = ("astronaut", "grace_hopper")
 
 #: (row0, row1, col0, col1) crop of each photo around the head, hair included
-_FACE_CROPS = {"astronaut": (5, 255, 115, 330), "grace_hopper": (20, 370, 125, 425)}
+_FACE_CROPS = {"astronaut": (30, 200, 150, 290), "grace_hopper": (20, 370, 125, 425)}
 
 TAG_CELLS = 8          # tag36h11: 6×6 data cells inside a one-cell black border
 TAG_QUIET_CELLS = 2    # white margin on each side, in cells

@@ -78,7 +78,7 @@ class _StubFaces:
     def __init__(self):
         self.calls = 0
 
-    def process(self, frame):
+    def process(self, frame, people=()):
         self.calls += 1
         return [_StubFace()] if self.calls % 2 else None  # its own rate limit skips every other
 

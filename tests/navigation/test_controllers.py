@@ -143,7 +143,7 @@ def test_approach_waits_for_a_localised_sighting():
 
 # -- vision mode ----------------------------------------------------------------------
 def test_vision_scans_a_full_turn_then_fails():
-    c = cfg(vision_scan_rate=0.5)
+    c = cfg(vision_scan_rate=0.5, vision_roam_legs=0)
     v = VisionNavigator(c)
     theta = 0.0
     for i in range(100):
@@ -154,6 +154,65 @@ def test_vision_scans_a_full_turn_then_fails():
         theta += 0.065
     assert cmd.kind == "failed" and "full turn" in cmd.reason
     assert 96 <= i <= 98                       # 2 pi / 0.065 = 96.7 steps
+
+
+def _kinematic(pose, cmd, dt):
+    th = pose.theta + cmd.angular * dt
+    return Pose2D(pose.x + cmd.linear * dt * math.cos(th), pose.y + cmd.linear * dt * math.sin(th),
+                  wrap_angle(th))
+
+
+def test_vision_roams_to_the_most_open_heading_then_scans_again_and_gives_up():
+    """A corridor open only towards +y (heading pi/2): after a full turn it goes there, 2 m on."""
+    v = VisionNavigator(cfg(vision_scan_rate=0.5, vision_roam_legs=2, vision_roam_dist=2.0,
+                            reactive_stop_dist=0.4, max_turn_rate=1.0))
+    pose, t, dt = Pose2D(), 0.0, 0.1
+    open_at = lambda p: 6.0 if abs(wrap_angle(p.theta - math.pi / 2)) < 0.3 else 1.0
+    leg_ends, state = [], v.state
+    for _ in range(3000):
+        cmd = v.update(t, pose, None, clearance=open_at(pose) if v.state != "roaming" else 6.0)
+        if state == "roaming" and v.state == "scanning":
+            leg_ends.append(pose)
+        state = v.state
+        if cmd.kind in ("failed", "reached"):
+            break
+        pose, t = _kinematic(pose, cmd, dt), t + dt
+    assert cmd.kind == "failed" and "from 3 spots" in cmd.reason, cmd.reason
+    assert v.legs == 2 and len(leg_ends) == 2
+    first, second = leg_ends
+    assert 1.9 < math.hypot(first.x, first.y) < 2.2 and first.y > 1.7, "2 m along the open heading"
+    assert second.y > first.y + 1.5, "the second leg may not go back the way the first came"
+
+
+def test_vision_roaming_stops_for_obstacles_and_a_sighting_starts_the_approach():
+    v = VisionNavigator(cfg(vision_scan_rate=0.5, vision_roam_legs=3, vision_roam_dist=2.0,
+                            reactive_stop_dist=0.4))
+    pose, t = Pose2D(), 0.0
+    while v.state == "scanning":
+        cmd = v.update(t, pose, None, clearance=5.0)
+        pose, t = _kinematic(pose, cmd, 0.1), t + 0.1
+    assert v.state == "roaming"
+    for _ in range(100):                      # align with the chosen heading, then drive
+        cmd = v.update(t, pose, None, clearance=5.0)
+        if cmd.linear > 0:
+            break
+        pose, t = _kinematic(pose, cmd, 0.1), t + 0.1
+    assert cmd.linear > 0 and v.state == "roaming"
+    cmd = v.update(t + 0.1, pose, None, clearance=0.3)
+    assert cmd.linear == 0.0 and v.state == "scanning" and "obstacle" in cmd.reason
+    cmd = v.update(t + 0.2, pose, seen(t + 0.2, rng=2.0))
+    assert v.state == "driving" and cmd.linear > 0
+
+
+def test_vision_fails_at_once_with_nowhere_open_to_roam():
+    v = VisionNavigator(cfg(vision_scan_rate=0.5, vision_roam_legs=3, vision_roam_dist=2.0))
+    pose, t = Pose2D(), 0.0
+    for _ in range(200):
+        cmd = v.update(t, pose, None, clearance=1.0)
+        if cmd.kind == "failed":
+            break
+        pose, t = _kinematic(pose, cmd, 0.1), t + 0.1
+    assert cmd.kind == "failed" and "no open direction" in cmd.reason and v.legs == 0
 
 
 def test_vision_drives_centred_slows_and_stops_at_standoff():

@@ -142,6 +142,33 @@ def test_recognition_at_a_small_face_size(enrolled, encoder):
 
 
 @needs_fr
+def test_a_face_too_small_for_the_frame_pass_is_found_in_the_persons_head_region(enrolled, encoder):
+    store, *_ = enrolled
+    rec = FaceRecogniser(store, encoder, tolerance=0.6)
+    x, y, scale = 300, 100, 0.12                # a face about 28 px across: a person 3-4 m away
+    scene = _scene((_hopper(), scale, x, y))
+    assert rec.recognise(scene) == [], "HOG at upsample 1 misses a face this small"
+    h, w = (int(round(d * scale)) for d in _hopper().shape[:2])
+    person = (x - 10, y - 5, x + w + 10, y + 5 * h)    # the detector's person box: head at its top
+    found = rec.recognise(scene, people=[person])
+    assert [f.name for f in found] == ["Grace Hopper"]
+    fx1, fy1, fx2, fy2 = found[0].box
+    assert x - 5 <= fx1 < fx2 <= x + w + 5 and y - 5 <= fy1 < fy2 <= y + h + 5, "box in frame pixels"
+    again = rec.recognise(scene, people=[person, person])
+    assert len(again) == 1, "one face found twice is kept once"
+
+
+def test_head_regions_are_the_top_of_person_boxes_and_skip_big_ones():
+    from fetchd.perception.faces import HEAD_MAX_PX, head_region
+    assert head_region((100, 50, 200, 450), (480, 640, 3)) == (85, 30, 215, 170)
+    assert head_region((0, 0, 5, 5), (480, 640, 3)) is None, "too small to hold a face"
+    big = head_region((0, 0, HEAD_MAX_PX + 100, 479), (480, 640, 3))
+    assert big is None, "a near person's head is big enough for the full-frame pass"
+    edge = head_region((600, 10, 700, 300), (480, 640, 3))
+    assert edge[2] == 640 and edge[1] == 0, "clipped to the image"
+
+
+@needs_fr
 def test_a_stranger_is_unknown_and_a_cat_is_no_face(enrolled, encoder):
     store, *_ = enrolled
     rec = FaceRecogniser(store, encoder, tolerance=0.6)
