@@ -58,3 +58,27 @@ def test_the_real_yolo_detector_drives_the_search():
     ep = run_episode("bottle", overrides={"perception": {"model": str(MODEL), "threads": 1}})
     assert ep.result == "reached", ep.reason
     assert ep.truth_distance <= STANDOFF
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_mapped_mode_reaches_the_tag_bin():
+    pytest.importorskip("pupil_apriltags")
+    ep = run_episode("tag:0")
+    assert ep.result == "reached", ep.reason
+    assert ep.truth_distance <= STANDOFF, "judged to the tag on the bin's face"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1500)
+def test_mapped_mode_finds_a_named_person_by_face_in_another_room(tmp_path):
+    pytest.importorskip("face_recognition")
+    import cv2
+    from fetchd.sim_driver.textures import FACES, face_photo
+    for name in FACES:                       # enrolled from the photos the face plates show
+        (tmp_path / name).mkdir()
+        cv2.imwrite(str(tmp_path / name / "photo.png"), cv2.cvtColor(face_photo(name), cv2.COLOR_RGB2BGR))
+    ep = run_episode("person:astronaut", overrides={"faces": {"dir": str(tmp_path)}}, wall_timeout=900)
+    assert ep.result == "reached", ep.reason
+    # the standoff is to the face, 0.1 m in front of the person's centre, where truth measures
+    assert ep.truth_distance <= 0.8 + 0.1 + 0.05
