@@ -6,9 +6,10 @@ asks it to approach the world's first object class (in name order), and
 judges the result on the simulator's ground truth (reached = within the 35 cm
 standoff). Mapped and vision mode are each other's peer in the same run; the
 realism knobs (camera latency, misregistration, odometry drift) run as a
-second condition.
+second condition. Detection is the simulator's ground truth unless ``--model``
+names a YOLO .onnx file, so the figures measure navigation, not recall.
 
-    .venv/bin/python bench/nav_worlds.py [--worlds 10] [--modes mapped vision] [--knobs off on]
+    .venv/bin/python bench/nav_worlds.py [--worlds 10] [--modes mapped vision] [--knobs off on] [--model M]
 """
 
 from __future__ import annotations
@@ -33,7 +34,9 @@ def main() -> int:
     ap.add_argument("--modes", nargs="+", default=["mapped", "vision"], choices=["mapped", "vision"])
     ap.add_argument("--knobs", nargs="+", default=["off", "on"], choices=["off", "on"])
     ap.add_argument("--wall-timeout", type=float, default=300.0, help="per episode, seconds")
+    ap.add_argument("--model", default="", help="YOLO .onnx file (default: the sim's ground-truth detector)")
     args = ap.parse_args()
+    print(f"detector: {args.model or 'sim ground truth'}; wall cap {args.wall_timeout:g} s per episode", flush=True)
     rows = []
     print(f"{'seed':>4} {'mode':7} {'knobs':5} {'target':10} {'result':8} {'truth m':>7} {'sim s':>7} "
           f"{'wall s':>7} {'driven m':>8}  reason", flush=True)
@@ -41,6 +44,8 @@ def main() -> int:
         for mode in args.modes:
             for seed in range(1, args.worlds + 1):
                 over = {"sim": {"world": "random", "seed": seed, **(KNOBS if knobs == "on" else {})}}
+                if args.model:
+                    over["perception"] = {"model": args.model}
                 ep = run_episode(None, mode, over, wall_timeout=args.wall_timeout)
                 ok = ep.result == "reached" and ep.truth_distance <= 0.35 + 1e-9
                 rows.append((mode, knobs, ok, ep))
