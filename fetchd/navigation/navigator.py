@@ -505,7 +505,8 @@ class Navigator:
         target_standoff = kind_of(job.target, self.cfg).standoff
         standoff = float(self._aim_config(job.target)["navigation"]["standoff"])
         if distance <= standoff:
-            return stop("reached", f"target within the {standoff:g} m standoff")
+            return stop("reached", f"target {distance:.2f} m away by its estimate, within the "
+                                   f"{target_standoff:g} m standoff")
         if job.creep_best is None or distance < job.creep_best - CREEP_PROGRESS:
             job.creep_best, job.creep_since = distance, now
         elif now - job.creep_since > CREEP_TIMEOUT:
