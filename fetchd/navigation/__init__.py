@@ -23,7 +23,15 @@ Modules, each named for what it holds:
 * ``sighting``    — a target sighting as the controllers consume it
 * ``follower``    — proportional heading control along a waypoint path
 * ``approach``    — the mapped-mode approach rules (standoff, drift re-centring)
-* ``vision``      — the vision-only mode as a state machine
+* ``vision``      — the vision-only mode as a state machine (scan, roam, centre, drive)
+* ``route``       — what the robot plans on (known free space, swept footprint) and to where
+* ``target_kinds``— head tilt and standoff for objects, tag bins and people
+
+and the threaded parts that compose them:
+
+* ``navigator``   — the ``Navigator``: requests, jobs, one cycle per camera frame, events
+* ``mapped``      — its mapped-mode behaviours: scan, frontier exploration, travel, approach
+* ``job``         — the state of the one job it runs
 * ``map_image``   — the grid drawn as a picture
 * ``synthetic``   — analytic depth frames of box worlds (tests and benchmarks)
 

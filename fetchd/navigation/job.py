@@ -1,0 +1,37 @@
+"""One navigation job's state: what was asked, and where its controllers have got to.
+
+The navigator holds at most one job; its behaviours (:mod:`.mapped`) keep
+their progress here, so a new request replaces all of it at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .target_kinds import LOW_TILT
+
+
+@dataclass
+class Job:
+    kind: str                                  # explore | goto | approach | home
+    mode: str                                  # mapped | vision
+    goal: tuple[float, float] | None = None
+    target: str | None = None                  # COCO class for approach
+    phase: str = "scan"
+    paused: bool = False
+    started: float = 0.0
+    scanned: float = 0.0
+    last_theta: float | None = None
+    cycles: int = 0
+    recover_until: float = -1.0
+    tilt: float = LOW_TILT
+    reactive_stops: int = 0
+    restarts: int = 0
+    creep_best: float | None = None
+    creep_since: float = 0.0
+    goal_frontier: tuple[float, float] | None = None
+    history: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"job": self.kind, "mode": self.mode, "goal": self.goal, "target": self.target,
+                "phase": self.phase, "paused": self.paused}
