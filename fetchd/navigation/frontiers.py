@@ -99,12 +99,15 @@ def frontier_cells(free: np.ndarray, unknown: np.ndarray) -> np.ndarray:
 def find_frontiers(free: np.ndarray, unknown: np.ndarray, occupied: np.ndarray,
                    robot_cell: tuple[int, int], cfg: Mapping, *,
                    cell_to_world, blacklist: "FrontierBlacklist | None" = None,
-                   sighting: tuple[float, float] | None = None) -> FrontierReport:
+                   sighting: tuple[float, float] | None = None,
+                   traversable: np.ndarray | None = None) -> FrontierReport:
     """Cluster, filter and rank the frontiers of a grid seen from ``robot_cell``.
 
     ``free``, ``unknown`` and ``occupied`` are the grid's masks (pass
     ``grid.free()`` etc., or a snapshot's); ``cell_to_world`` maps (row, col) to
-    world (x, y) — the grid's own method.
+    world (x, y) — the grid's own method. ``traversable`` is where the robot's
+    centre may go; pass the planner's own mask, so that "reachable" here means a
+    plan will be found (default: free cells clear of obstacles by ``robot_radius``).
     """
     cfg = section(cfg)
     res = float(cfg["resolution"])
@@ -116,7 +119,9 @@ def find_frontiers(free: np.ndarray, unknown: np.ndarray, occupied: np.ndarray,
 
     # distance of every cell to the nearest occupied cell, in metres
     clearance = cv2.distanceTransform((~occupied).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * res
-    traversable = free & ~inflate(occupied, float(cfg["robot_radius"]) / res)
+    if traversable is None:
+        traversable = free & ~inflate(occupied, float(cfg["robot_radius"]) / res)
+    traversable = traversable.copy()
     rr, rc = robot_cell
     h, w = free.shape
     robot_label = -1

@@ -29,7 +29,11 @@ viewpoint per cell however many frames see it, which is the point.
 
 The grid also keeps the cells the robot's own footprint has swept
 (:meth:`mark_swept`): the floor within ``ray_min`` of the camera is never
-observed, yet the robot has just stood on it, so it is known free.
+observed, yet the robot has just stood on it, so it is known free. And it keeps
+the *trail* of cells its centre has passed through: a doorway the robot drove
+through is one it can drive through, even when a few stray hits on the door
+frame later grow, once inflated, across the gap — without the trail the map
+would shut the robot in the room it just entered (seen in the simulator).
 
 Thread-safety: :meth:`integrate` (which may grow the arrays) and
 :meth:`snapshot` hold a lock, so the navigator thread can integrate while the
@@ -55,6 +59,9 @@ from .lines import clip_segments, draw_segments, to_cells
 from .params import section
 
 log = logging.getLogger(__name__)
+
+#: trail points further apart than this (m) are not joined (an odometry jump, not a drive)
+TRAIL_MAX_STEP = 0.5
 
 
 @dataclass(frozen=True)
@@ -124,6 +131,8 @@ class OccupancyGrid:
         self.log_odds = np.zeros((self.size, self.size), dtype=np.float64)
         self.certain = np.zeros((self.size, self.size), dtype=bool)
         self.swept = np.zeros((self.size, self.size), dtype=bool)
+        self.trail = np.zeros((self.size, self.size), dtype=np.uint8)
+        self._trail_last: tuple[float, float] | None = None
         self._swept_kernel = disk_kernel(float(cfg["robot_radius"]) / self.resolution).astype(bool)
         # first-hit viewpoint per cell (flat): camera x, y and bearing cell -> camera; NaN: never hit
         self._view_x = np.full(n, np.nan)
@@ -218,6 +227,7 @@ class OccupancyGrid:
         self.log_odds = np.pad(self.log_odds, pad)
         self.certain = np.pad(self.certain, pad)
         self.swept = np.pad(self.swept, pad)
+        self.trail = np.pad(self.trail, pad)
         self._view_x, self._view_y, self._view_bearing = (
             np.pad(a.reshape(n, n), pad, constant_values=np.nan).reshape(-1)
             for a in (self._view_x, self._view_y, self._view_bearing))
@@ -227,8 +237,14 @@ class OccupancyGrid:
         log.info("occupancy grid grew to %d x %d cells (%.1f m a side)", self.size, self.size, self.size * res)
 
     def mark_swept(self, x: float, y: float) -> None:
-        """The robot's footprint at world ``(x, y)`` (radius ``robot_radius``) is known free floor."""
+        """The robot's footprint at world ``(x, y)`` (radius ``robot_radius``) is known free floor,
+        and the line its centre took from the last call is part of its trail."""
         r, c = self.world_to_cell(x, y)
+        last, self._trail_last = self._trail_last, (x, y)
+        if last is not None and math.hypot(x - last[0], y - last[1]) <= TRAIL_MAX_STEP:
+            r0, c0 = self.world_to_cell(*last)
+            if self.in_bounds(r0, c0) and self.in_bounds(r, c):
+                cv2.line(self.trail, (c0, r0), (c, r), 1, 1, cv2.LINE_8)
         k = self._swept_kernel.shape[0] // 2
         n = self.size
         r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, n), max(c - k, 0), min(c + k + 1, n)

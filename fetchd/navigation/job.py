@@ -30,6 +30,7 @@ class Job:
     creep_best: float | None = None
     creep_since: float = 0.0
     goal_frontier: tuple[float, float] | None = None
+    goal_is_fallback: bool = False             # a closer look, blacklisted once reached
     history: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:

@@ -13,8 +13,12 @@ from __future__ import annotations
 import logging
 import math
 
+import cv2
+import numpy as np
+
 from ..drivers.types import Pose2D, RGBDFrame
 from .approach import Approach
+from .astar import nearest_free
 from .commands import Command, stop, wrap_angle
 from .frontiers import find_frontiers
 from .job import Job
@@ -37,10 +41,12 @@ BACKUP_TIME = 2.0
 MAX_REACTIVE_STOPS = 3
 #: frontier plans tried per cycle
 MAX_PLANS_PER_CYCLE = 4
-#: fallback exploration when no frontier passes the filters (see _next_frontier)
+#: fallback exploration when no frontier passes the filters (see _next_frontier): look-outs
+#: for rejected frontiers of at least this many cells, this many tried per cycle; a look-out
+#: is the reachable cell nearest the frontier, if within LOOKOUT_RANGE (m)
 FALLBACK_MIN_CELLS = 3
 FALLBACK_TRIES = 3
-FALLBACK_REACH = 0.4
+LOOKOUT_RANGE = 3.0
 #: the final creep fails when it gains less than this (m) in this long (s)
 CREEP_PROGRESS = 0.02
 CREEP_TIMEOUT = 15.0
@@ -82,6 +88,8 @@ class MappedBehaviours:
                 if cmd.kind == "reached":
                     job.goal_frontier = None
                     self.blacklist.release()
+                    if job.goal_is_fallback:   # one look from each such spot: never loop back
+                        self.blacklist.add(goal, now, "looked from here")
                     job.phase = "scan"  # look around from the new spot
                     return stop("stop", "frontier reached; scanning")
                 job.goal_frontier = None  # replan after a reactive stop
@@ -94,7 +102,7 @@ class MappedBehaviours:
         self.report = find_frontiers(free, self.grid.unknown() & ~self.grid.swept, self.grid.occupied(),
                                      self.grid.world_to_cell(pose.x, pose.y), self.config,
                                      cell_to_world=self.grid.cell_to_world, blacklist=self.blacklist,
-                                     sighting=sighting_xy)
+                                     sighting=sighting_xy, traversable=~blocked)
         # each failed plan can cost up to the expansion cap; try a few per cycle (failures are
         # blacklisted, so the next cycle moves on) rather than stall a lockstep frame for seconds
         best = [(f.goal, "exploring towards") for f in self.report.frontiers[:MAX_PLANS_PER_CYCLE]]
@@ -105,34 +113,63 @@ class MappedBehaviours:
         if len(self.report.frontiers) > MAX_PLANS_PER_CYCLE:
             return stop("stop", "no path to the best frontiers yet; trying the next ones")
         # Nothing passed the filters. Views through a doorway are thin fans of rays, whose far
-        # frontiers are small or hug the door frame; before declaring the home explored, go and
-        # look from nearer the nearest of those (the filters apply again from there).
-        min_dist = float(self.cfg["frontier_min_robot_dist"])
-        fallback = sorted(((r.goal, f"looking closer at a {r.reason.replace('_', ' ')} frontier at")
-                           for r in self.report.rejected
-                           if r.reason in ("too_small", "near_obstacle") and r.size >= FALLBACK_MIN_CELLS
-                           and not self.blacklist.contains(r.goal)
-                           and math.hypot(r.goal[0] - pose.x, r.goal[1] - pose.y) >= min_dist),
-                          key=lambda g: math.hypot(g[0][0] - pose.x, g[0][1] - pose.y))
-        cmd = self._pursue_first(job, fallback[:FALLBACK_TRIES], pose, now, blocked, reach=FALLBACK_REACH)
-        if cmd is not None:
-            return cmd
+        # frontiers are small, hug the door frame, or are cut off from the robot's free space
+        # (the floor just past a door seen at a slant was never in view, and a few stray hits on
+        # a door frame close the inflated gap). Before declaring the home explored, go and look
+        # from the reachable spot nearest each, the biggest unexplored first: from there the
+        # filters apply again, and rays through the door clear the stray hits.
+        for _, goal, note in self._lookouts(pose, blocked, float(self.cfg["frontier_min_robot_dist"]))[:FALLBACK_TRIES]:
+            cmd = self._pursue_first(job, [(goal, note)], pose, now, blocked, reach=0.0, fallback=True)
+            if cmd is not None:
+                return cmd
         if job.kind == "explore":
             return stop("reached", "exploration complete: no frontier left")
         return stop("failed", "mapped mode: the home is explored and the target was not found")
 
+    def _lookouts(self, pose: Pose2D, blocked, min_dist: float) -> list:
+        """For each frontier the filters rejected (bar the ones too close to matter), the cell
+        the robot can reach that is nearest it, if within LOOKOUT_RANGE: (frontier size,
+        (x, y), note), biggest first, then nearest the robot."""
+        grid = self.grid
+        start = nearest_free(blocked, grid.world_to_cell(pose.x, pose.y),
+                             float(self.cfg["robot_radius"]) / grid.resolution + 2)
+        rejected = [r for r in self.report.rejected
+                    if r.reason != "too_close" and r.size >= FALLBACK_MIN_CELLS]
+        if start is None or not rejected:
+            return []
+        _, comp = cv2.connectedComponents((~blocked).astype(np.uint8), connectivity=8)
+        rr, cc = np.nonzero(comp == comp[start])
+        xs, ys = grid.cell_to_world(rr, cc)
+        out: list = []
+        for r in rejected:
+            d2 = (xs - r.goal[0]) ** 2 + (ys - r.goal[1]) ** 2
+            i = int(np.argmin(d2))
+            spot = (float(xs[i]), float(ys[i]))
+            if (d2[i] > LOOKOUT_RANGE ** 2 or self.blacklist.contains(spot)
+                    or math.hypot(spot[0] - pose.x, spot[1] - pose.y) < min_dist
+                    or any(math.hypot(spot[0] - o[1][0], spot[1] - o[1][1]) < 0.5 for o in out)):
+                continue
+            what = r.reason.replace("_", " ")
+            article = "an" if what[0] in "aeiou" else "a"
+            out.append((r.size, spot, f"looking closer at {article} {what} frontier at ({r.goal[0]:.2f}, "
+                                      f"{r.goal[1]:.2f}): going to"))
+        return sorted(out, key=lambda g: (-g[0], math.hypot(g[1][0] - pose.x, g[1][1] - pose.y)))
+
     def _pursue_first(self, job: Job, goals, pose: Pose2D, now: float, blocked,
-                      reach: float) -> Command | None:
+                      reach: float, fallback: bool = False) -> Command | None:
         """Set out for the first of ``goals`` ((x, y), note) that has a path; blacklist the rest tried."""
         for goal, note in goals:
             route = plan_route(self.grid, (pose.x, pose.y), goal, reach=reach,
                                blocked=blocked)
             if route.ok:
                 job.goal_frontier = goal
+                job.goal_is_fallback = fallback
                 self.path = route.waypoints
                 self.follower.set_path(route.waypoints)
                 self.blacklist.pursue(goal, now, math.hypot(goal[0] - pose.x, goal[1] - pose.y))
                 return stop("plan", f"{note} ({goal[0]:.2f}, {goal[1]:.2f})")
+            log.debug("navigation: no path to (%.2f, %.2f) (%s): %s; blacklisted", goal[0], goal[1], note,
+                      route.reason)
             self.blacklist.add(goal, now, f"no path: {route.reason}")
         return None
 

@@ -23,7 +23,8 @@ from .planner import WorldPlan, plan_path
 
 
 def traversable(grid: OccupancyGrid) -> np.ndarray:
-    """Cells the robot's centre may occupy: known free (or swept) and clear of inflated obstacles.
+    """Cells the robot's centre may occupy: known free (or swept) and clear of inflated obstacles,
+    or on the trail its centre has already driven (unless an obstacle has since been seen there).
 
     Obstacles grow by ``robot_radius + path_clearance``: a shortest path hugs the
     inflated edge, and without the extra clearance the reactive corridor (the
@@ -31,7 +32,8 @@ def traversable(grid: OccupancyGrid) -> np.ndarray:
     """
     free = grid.free() | grid.swept
     radius = float(grid.cfg["robot_radius"]) + float(grid.cfg["path_clearance"])
-    return free & ~grid.inflated(radius)
+    # the trail stays open through inflation, but not through an obstacle seen on it since
+    return (free & ~grid.inflated(radius)) | (grid.trail.astype(bool) & ~grid.occupied())
 
 
 def plan_route(grid: OccupancyGrid, start: tuple[float, float],

@@ -30,7 +30,9 @@ class Episode:
 
 
 def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str, Any] | None = None,
-                wall_timeout: float = 600.0) -> Episode:
+                wall_timeout: float = 600.0, sim_timeout: float | None = None) -> Episode:
+    """Run one approach; cancel it after ``wall_timeout`` s of wall time or ``sim_timeout`` s of
+    sim time (a budget that does not depend on how loaded the machine is)."""
     from .. import config as config_mod
     from ..daemon.app import Daemon
     from ..daemon.systemd import Notifier
@@ -56,11 +58,17 @@ def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str
         truth = daemon.drivers.providers["sim"].truth
         if target is None:  # the world's first object class, in name order: deterministic per seed
             target = sorted(o["class"] for o in truth.to_dict()["objects"])[0]
+        sim_t0 = truth.to_dict()["time"]
         daemon.navigator.approach(target, mode)
+        timed_out = None
         while not done.wait(0.25):
-            r = truth.to_dict()["robot"]
-            samples.append((r["x"], r["y"]))
+            now = truth.to_dict()
+            samples.append((now["robot"]["x"], now["robot"]["y"]))
             if time.monotonic() - t0 > wall_timeout:
+                timed_out = f"no result in {wall_timeout:g} s of wall time"
+            elif sim_timeout is not None and now["time"] - sim_t0 > sim_timeout:
+                timed_out = f"no result in {sim_timeout:g} s of sim time"
+            if timed_out:
                 daemon.navigator.cancel()
                 break
         final = truth.to_dict()
@@ -73,6 +81,8 @@ def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str
                    default=math.inf)
     ev = results[0] if results else {"result": "timeout", "reason": f"no result in {wall_timeout} s",
                                      "sim_time": float("nan"), "map": None}
+    if timed_out:
+        ev = {**ev, "result": "timeout", "reason": timed_out}
     return Episode(target, mode, ev["result"], ev["reason"], distance, float(ev.get("sim_time", math.nan)),
                    time.monotonic() - t0, driven, ev.get("map"))
 

@@ -87,6 +87,19 @@ def test_unreachable_clusters_are_discarded_and_reported():
     assert goals_cols(run(g, c)) == [10, 90]
 
 
+def test_reachability_can_use_the_planners_own_mask():
+    """A doorway the filter's robot_radius lets through but the planner's wider clearance does not:
+    with the planner's mask, the frontier beyond is unreachable here too, not a plan that fails."""
+    from fetchd.navigation.grid import inflate
+    g, c = corridor()
+    g.log_odds[40:61, 70] = OCC
+    g.log_odds[45:56, 70] = FREE             # a gap of 11 cells (0.55 m): passable at 0.2 m radius
+    assert goals_cols(run(g, c)) == [10, 90]
+    planner = g.free() & ~inflate(g.occupied(), 6.5)   # 0.32 m
+    rep = run(g, c, traversable=planner)
+    assert goals_cols(rep) == [10] and [r.goal_cell for r in rep.rejected_for("unreachable")] == [(50, 90)]
+
+
 def test_blacklisted_frontiers_are_discarded_and_reported():
     g, c = corridor()
     bl = FrontierBlacklist(c)

@@ -243,3 +243,21 @@ def test_swept_cells_follow_the_grid_when_it_grows():
 def test_bad_config_names_the_key():
     with pytest.raises(ConfigError, match="navigation.obstacle_min_z = 0.9 must be below"):
         cfg(obstacle_min_z=0.9)
+
+
+def test_the_trail_keeps_a_doorway_the_robot_drove_through_open():
+    from fetchd.navigation.route import traversable
+    g = OccupancyGrid(cfg(grid_size=100))
+    g.log_odds[:, :] = -2.0                              # all free
+    g.log_odds[:, 60] = 2.0                               # a wall at col 60 ...
+    g.log_odds[45:56, 60] = -2.0                          # ... with a 0.55 m doorway
+    g.log_odds[47, 60] = g.log_odds[53, 60] = 2.0         # stray hits on the frame: shut once inflated
+    y = g.cell_to_world(50, 0)[1]
+    assert not traversable(g)[50, 60]
+    for x in np.arange(-0.5, 1.0, 0.1):                  # the robot drove through it
+        g.mark_swept(float(x), y)
+    assert traversable(g)[50, 55:66].all(), "the trail through the door is open"
+    g.log_odds[50, 62] = 2.0                              # something now stands on the trail
+    assert not traversable(g)[50, 62]
+    g.mark_swept(3.0, y)                                  # a jump (odometry reset): not joined
+    assert not g.trail[50, 70:90].any()
