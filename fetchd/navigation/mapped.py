@@ -43,10 +43,9 @@ MAX_REACTIVE_STOPS = 3
 MAX_PLANS_PER_CYCLE = 4
 #: fallback exploration when no frontier passes the filters (see _next_frontier): look-outs
 #: for rejected frontiers of at least this many cells, this many tried per cycle; a look-out
-#: is the reachable cell nearest the frontier, if within LOOKOUT_RANGE (m)
+#: is the reachable cell nearest the frontier, if the frontier is within ray range of it
 FALLBACK_MIN_CELLS = 3
 FALLBACK_TRIES = 3
-LOOKOUT_RANGE = 3.0
 #: the final creep fails when it gains less than this (m) in this long (s)
 CREEP_PROGRESS = 0.02
 CREEP_TIMEOUT = 15.0
@@ -81,7 +80,9 @@ class MappedBehaviours:
             if self.blacklist.update(now, distance):
                 log.info("navigation: frontier (%.2f, %.2f) blacklisted: no progress", *goal)
                 job.goal_frontier = None
-            elif job.cycles % REPLAN_EVERY != 0:
+            elif job.cycles % REPLAN_EVERY != 0 or job.goal_is_fallback:
+                # (a look-out is followed to the end: re-choosing among look-outs as the robot
+                # moves made it swing between two for ever, seen in the simulator)
                 cmd = self._follow(now, pose, clearance)
                 if cmd.kind == "drive":
                     return cmd
@@ -128,8 +129,9 @@ class MappedBehaviours:
 
     def _lookouts(self, pose: Pose2D, blocked, min_dist: float) -> list:
         """For each frontier the filters rejected (bar the ones too close to matter), the cell
-        the robot can reach that is nearest it, if within LOOKOUT_RANGE: (frontier size,
-        (x, y), note), biggest first, then nearest the robot."""
+        the robot can reach that is nearest it, if the frontier lies within ray range
+        (``ray_max``) of that cell, so a scan there can see it: (frontier size, (x, y), note),
+        biggest first, then nearest the robot."""
         grid = self.grid
         start = nearest_free(blocked, grid.world_to_cell(pose.x, pose.y),
                              float(self.cfg["robot_radius"]) / grid.resolution + 2)
@@ -140,12 +142,13 @@ class MappedBehaviours:
         _, comp = cv2.connectedComponents((~blocked).astype(np.uint8), connectivity=8)
         rr, cc = np.nonzero(comp == comp[start])
         xs, ys = grid.cell_to_world(rr, cc)
+        in_range = float(self.cfg["ray_max"])
         out: list = []
         for r in rejected:
             d2 = (xs - r.goal[0]) ** 2 + (ys - r.goal[1]) ** 2
             i = int(np.argmin(d2))
             spot = (float(xs[i]), float(ys[i]))
-            if (d2[i] > LOOKOUT_RANGE ** 2 or self.blacklist.contains(spot)
+            if (d2[i] > in_range ** 2 or self.blacklist.contains(spot)
                     or math.hypot(spot[0] - pose.x, spot[1] - pose.y) < min_dist
                     or any(math.hypot(spot[0] - o[1][0], spot[1] - o[1][1]) < 0.5 for o in out)):
                 continue

@@ -10,7 +10,7 @@ import numpy as np
 from fetchd.drivers.types import Pose2D
 from fetchd.navigation.frontiers import FrontierBlacklist, find_frontiers
 from fetchd.navigation.grid import OccupancyGrid
-from fetchd.navigation.mapped import LOOKOUT_RANGE, MappedBehaviours
+from fetchd.navigation.mapped import MappedBehaviours
 from fetchd.navigation.route import traversable
 
 from nav_helpers import cfg
@@ -44,7 +44,7 @@ def test_an_unreachable_frontier_gets_a_look_out_in_reach_near_it():
     r, col = g.world_to_cell(x, y)
     assert not blocked[r, col] and 10 <= r < 60 and col < 50, "reachable, inside the room"
     assert col >= 40, "at the room's edge nearest the strip"
-    assert min(np.hypot(x - b.goal[0], y - b.goal[1]) for b in beyond) <= LOOKOUT_RANGE
+    assert min(np.hypot(x - b.goal[0], y - b.goal[1]) for b in beyond) <= c["ray_max"]
     assert "an unreachable frontier" in note and size == max(b.size for b in beyond)
 
 
@@ -62,6 +62,7 @@ def test_no_look_out_when_it_is_blacklisted_too_far_or_too_near():
     assert all(np.hypot(s[0] - near.x, s[1] - near.y) >= 1.0
                for _, s, _ in MappedBehaviours._lookouts(nav, near, blocked, 1.0))
     g.log_odds[30:36, 55:75] = 0.0
-    g.log_odds[30:36, 120:130] = -2.0        # a strip 3.5 m past the wall: beyond a look-out's range
+    g.log_odds[30:36, 120:130] = -2.0        # a strip 3.5 m past the wall ...
+    c["ray_max"] = 3.0         # ... beyond the rays' reach from any look-out
     nav = _navigator(c, g, pose)
     assert MappedBehaviours._lookouts(nav, pose, ~traversable(g), 1.0) == []
