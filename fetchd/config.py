@@ -299,7 +299,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "standoff_margin": Field(0.02, number(0.0, 1.0), "the approach aims this much inside the standoff (m), so estimation error still ends within it"),
         "drift_stop_px": Field(60, integer(0, 10000), "approach: target this far (px) off the image centre stops the robot to re-centre"),
         "drift_resume_px": Field(40, integer(0, 10000), "approach: re-centring ends (and a replan follows) within this many px"),
-        "align_turn_rate": Field(0.4, number(0.0, 10.0, lo_open=True), "turn rate (rad/s) while re-centring a drifting target"),
+        "align_turn_rate": Field(0.4, number(0.0, 10.0, lo_open=True), "top turn rate (rad/s) while re-centring a drifting target (proportional below it)"),
         "target_lost_timeout": Field(3.0, number(0.0, 600.0), "approach and vision mode: seconds without a sighting before the target counts as lost"),
         "vision_speed": Field(0.12, number(0.0, 5.0, lo_open=True), "vision mode: forward speed (m/s); slow, since it has no map"),
         "vision_scan_rate": Field(0.5, number(0.0, 10.0, lo_open=True), "vision mode: turn rate (rad/s) while scanning for the target"),

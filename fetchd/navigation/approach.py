@@ -4,7 +4,8 @@ Once the target is confirmed, the navigator plans to its estimated position and
 follows the path. Depth misregistration and pose lag put that estimate in the
 wrong place, so the approach keeps checking the live image: if the target
 drifts more than ``drift_stop_px`` off the image centre the robot stops and
-turns in place (at ``align_turn_rate``, towards the target) until it is back
+turns in place (towards the target, at ``heading_gain`` × its bearing, at
+most ``align_turn_rate``) until it is back
 within ``drift_resume_px`` — the hysteresis stops it dithering at the threshold
 — and then replans from the fresh estimate. The approach ends *reached* when
 the target is within ``standoff`` of the base origin, and *failed* when no
@@ -30,6 +31,8 @@ from .params import section
 from .sighting import Sighting
 
 FOLLOW = Command("follow", reason="following the path")
+#: slowest re-centring turn (rad/s), so a target just outside the window is still reached
+MIN_ALIGN_RATE = 0.08
 
 
 class Approach:
@@ -41,6 +44,7 @@ class Approach:
         self.drift_stop = float(cfg["drift_stop_px"])
         self.drift_resume = float(cfg["drift_resume_px"])
         self.turn_rate = float(cfg["align_turn_rate"])
+        self.gain = float(cfg["heading_gain"])
         self.lost_timeout = float(cfg["target_lost_timeout"])
         self.duration = float(cfg["command_duration"])
         self.state = "idle"
@@ -68,10 +72,10 @@ class Approach:
             if fresh and abs(offset) <= self.drift_resume:
                 self.state = "following"
                 return stop("plan", f"target re-centred ({offset:+.0f} px); replanning", self.goal)
-            return self._turn(offset)
+            return self._turn(offset, self.last.bearing)
         if fresh and abs(offset) > self.drift_stop:
             self.state = "aligning"
-            return self._turn(offset)
+            return self._turn(offset, self.last.bearing)
         if self.state == "idle":
             if self.goal is None:
                 return stop("stop", "target seen but not localised yet")
@@ -85,8 +89,11 @@ class Approach:
         if self.state == "following":
             self.state = "idle"
 
-    def _turn(self, offset: float) -> Command:
-        angular = -math.copysign(self.turn_rate, offset)
+    def _turn(self, offset: float, bearing: float) -> Command:
+        # proportional, up to align_turn_rate: a fixed rate turned past the re-centred window
+        # between two frames, and the robot swung from side to side (seen in the simulator)
+        rate = min(self.turn_rate, max(MIN_ALIGN_RATE, self.gain * abs(bearing)))
+        angular = -math.copysign(rate, offset)
         return Command("drive", 0.0, angular, self.duration,
                        f"target {offset:+.0f} px off centre; turning to re-centre")
 

@@ -9,7 +9,8 @@ the detector and the depth at the target. States:
   means the target is not in view of this spot: the robot *roams* to another
   (below), up to ``vision_roam_legs`` times, then fails.
 * ``roaming`` — turn to the most open heading of the last scan (not back the
-  way it came) and drive straight along it for ``vision_roam_dist`` or until
+  way it came; open means clear for at least ``ROAM_MIN_OPEN`` past the
+  reactive stop) and drive straight along it for ``vision_roam_dist`` or until
   the reactive check stops it, then scan again. It is the least a robot with
   no map can do to look round a corner (the original fallback failed whenever
   the target was in another room); a sighting on the way starts driving.
@@ -45,7 +46,7 @@ TARGET_MARGIN = 0.10
 MIN_SPEED_FRACTION = 0.25
 #: roaming avoids headings within this of the way the last leg came from (rad)
 ROAM_AVOID_BACK = math.radians(60)
-#: a heading is open enough to roam along when its corridor is clear this far past the roam distance
+#: a heading is open enough to roam along when its corridor is clear this far past the reactive stop
 ROAM_MIN_OPEN = 0.5
 #: roaming turns in place until its heading is within this (rad), then drives
 ROAM_ALIGNED = 0.15
@@ -133,7 +134,7 @@ class VisionNavigator:
     # -- roaming ----------------------------------------------------------------------
     def _open_heading(self) -> float | None:
         """The most open heading of the last scan, not back the way the last leg came."""
-        need = self.roam_dist + ROAM_MIN_OPEN
+        need = self.stop_dist + ROAM_MIN_OPEN
         best, best_open = None, need
         for heading, open_m in self._views:
             if self._came_from is not None and abs(wrap_angle(heading - self._came_from)) < ROAM_AVOID_BACK:

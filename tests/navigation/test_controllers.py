@@ -99,14 +99,18 @@ def test_approach_drift_stops_rotates_and_replans_with_hysteresis():
     a.update(0.0, Pose2D(), seen(0.0))
     cmd = a.update(0.1, Pose2D(), seen(0.1, offset=61.0, world=(3.0, -0.5)))
     assert a.state == "aligning" and cmd.kind == "drive" and cmd.linear == 0.0
-    assert cmd.angular == pytest.approx(-0.4), "target right of centre: turn clockwise"
-    assert a.update(0.2, Pose2D(), None).angular == pytest.approx(-0.4), "keeps turning between frames"
+    expect = 1.5 * math.atan2(61.0, FX)                  # heading_gain x bearing, under the 0.4 cap
+    assert cmd.angular == pytest.approx(-expect), "target right of centre: turn clockwise, proportionally"
+    assert a.update(0.2, Pose2D(), None).angular == pytest.approx(-expect), "keeps turning between frames"
     assert a.update(0.3, Pose2D(), seen(0.3, offset=41.0)).kind == "drive", "41 px: not yet re-centred"
     cmd = a.update(0.4, Pose2D(), seen(0.4, offset=40.0, world=(2.9, -0.4)))
     assert cmd.kind == "plan" and cmd.goal == (2.9, -0.4) and a.state == "following"
     left = Approach(c)
     left.update(0.0, Pose2D(), seen(0.0))
-    assert left.update(0.1, Pose2D(), seen(0.1, offset=-80.0)).angular == pytest.approx(0.4)
+    assert left.update(0.1, Pose2D(), seen(0.1, offset=-80.0)).angular == pytest.approx(1.5 * math.atan2(80.0, FX))
+    far = Approach(c)
+    far.update(0.0, Pose2D(), seen(0.0))
+    assert far.update(0.1, Pose2D(), seen(0.1, offset=-300.0)).angular == pytest.approx(0.4), "capped"
 
 
 def test_approach_replans_on_request():
@@ -208,7 +212,7 @@ def test_vision_fails_at_once_with_nowhere_open_to_roam():
     v = VisionNavigator(cfg(vision_scan_rate=0.5, vision_roam_legs=3, vision_roam_dist=2.0))
     pose, t = Pose2D(), 0.0
     for _ in range(200):
-        cmd = v.update(t, pose, None, clearance=1.0)
+        cmd = v.update(t, pose, None, clearance=0.6)   # nowhere clear past the 0.3 m stop + 0.5 m
         if cmd.kind == "failed":
             break
         pose, t = _kinematic(pose, cmd, 0.1), t + 0.1
