@@ -296,7 +296,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "reactive_corridor_margin": Field(0.02, number(0.0, 5.0), "the forward corridor is the robot's width plus this margin each side (m)"),
         "standoff": Field(0.35, number(0.0, 10.0), "approach stops when the target is within this distance (m)"),
         "person_standoff": Field(0.8, number(0.0, 10.0), "approaching a person ('person:NAME') stops within this distance (m): a hand-over distance"),
-        "standoff_margin": Field(0.02, number(0.0, 1.0), "the approach aims this much inside the standoff (m), so estimation error still ends within it"),
+        "standoff_margin": Field(0.03, number(0.0, 1.0), "the approach aims this much inside the standoff (m), so estimation error still ends within it"),
         "drift_stop_px": Field(60, integer(0, 10000), "approach: target this far (px) off the image centre stops the robot to re-centre"),
         "drift_resume_px": Field(40, integer(0, 10000), "approach: re-centring ends (and a replan follows) within this many px"),
         "align_turn_rate": Field(0.4, number(0.0, 10.0, lo_open=True), "top turn rate (rad/s) while re-centring a drifting target (proportional below it)"),
