@@ -24,8 +24,8 @@ from ..drivers.types import RGBDFrame
 from ..errors import DriverError, DriverTimeout
 from ..events import EventBus
 from .backends import GroundTruthDetector
-from .localise import LocalisationError, TargetTracker
 from .faces import UNKNOWN
+from .localise import LocalisationError, TargetTracker
 from .pose_buffer import PoseBuffer
 from .results import Detection
 
