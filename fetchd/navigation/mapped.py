@@ -53,6 +53,12 @@ CREEP_TIMEOUT = 15.0
 MAX_APPROACH_RESTARTS = 3
 
 
+def _at_estimate(now: float, target) -> Sighting:
+    """A centred sighting at a confirmed target's estimate: the approach plans to it, and no
+    re-centring or lost-sight rule fires, while the camera is (by design) pointed elsewhere."""
+    return Sighting(now, 0.0, 0.0, 1.0, (target.position[0], target.position[1]))
+
+
 class MappedBehaviours:
     """The navigator's mapped-mode controllers (see the module docstring)."""
 
@@ -214,7 +220,7 @@ class MappedBehaviours:
             # driving to a face, or the path leads around a table or through a door. Approach
             # the confirmed estimate as if it were in view and centred, so the re-centring and
             # lost-sight rules (meant for the straight run at the target) do not fight the path
-            sighting = Sighting(now, 0.0, 0.0, 1.0, (confirmed.position[0], confirmed.position[1]))
+            sighting = _at_estimate(now, confirmed)
         cmd = approach.update(now, pose, sighting)
         if cmd.kind == "failed" and confirmed is not None and job.restarts < MAX_APPROACH_RESTARTS:
             # out of view for a while (the path turned away from it), but perception still
@@ -224,8 +230,7 @@ class MappedBehaviours:
                      cmd.reason, job.restarts, MAX_APPROACH_RESTARTS)
             self._approach = approach = Approach(self._aim_config(job.target))
             # a centred sighting at the estimate makes the fresh approach plan to it now
-            cmd = approach.update(now, pose, Sighting(now, 0.0, 0.0, 1.0,
-                                                      (confirmed.position[0], confirmed.position[1])))
+            cmd = approach.update(now, pose, _at_estimate(now, confirmed))
         if cmd.kind == "plan":
             route = plan_route(self.grid, (pose.x, pose.y), cmd.goal,
                                reach=kind_of(job.target, self.cfg).standoff + 0.35)
@@ -292,7 +297,7 @@ class MappedBehaviours:
         bearing = wrap_angle(math.atan2(goal[1] - pose.y, goal[0] - pose.x) - pose.theta)
         distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
         target_standoff = kind_of(job.target, self.cfg).standoff
-        standoff = float(self._aim_config(job.target)["navigation"]["standoff"])
+        standoff = target_standoff - float(self.cfg["standoff_margin"])   # aim inside it
         if distance <= standoff:
             return stop("reached", f"target {distance:.2f} m away by its estimate, within the "
                                    f"{target_standoff:g} m standoff")
