@@ -90,6 +90,16 @@ BUILTIN: dict[str, BuiltinDriver] = {
                           "kinematic fake devices with fault injection (tests, no hardware)"),
     "sim": BuiltinDriver("fetchd.sim_driver:SimProvider", "sim", ("pybullet",),
                          "pybullet simulation of a LoCoBot-class robot in a generated home"),
+    "realsense": BuiltinDriver("fetchd.drivers.realsense.provider:RealSenseProvider", "realsense",
+                               ("pyrealsense2",), "Intel RealSense D400 RGB-D camera (pyrealsense2)"),
+    "can": BuiltinDriver("fetchd.drivers.can.provider:CanProvider", "can", ("can", "cantools", "odrive_can"),
+                         "differential base on two ODrive axes, CANSimple over python-can"),
+    "dynamixel": BuiltinDriver("fetchd.drivers.dynamixel.provider:DynamixelProvider", "dynamixel",
+                               ("dynamixel_sdk", "serial"),
+                               "Dynamixel X-series arm and pan/tilt head, Protocol 2.0 over serial"),
+    "hil": BuiltinDriver("fetchd.hil.provider:HilProvider", "hil",
+                         ("pybullet", "pyrealsense2", "can", "cantools", "dynamixel_sdk", "serial"),
+                         "the real drivers against the simulator through emulated devices on virtual wires"),
 }
 
 

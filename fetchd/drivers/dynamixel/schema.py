@@ -1,0 +1,20 @@
+"""The ``[dynamixel]`` config section, owned by the ``dynamixel`` driver (no SDK import here)."""
+
+from __future__ import annotations
+
+from ...config import Field, int_list, integer, number, string, register_section
+
+SECTION = "dynamixel"
+FIELDS: dict[str, Field] = {
+    "port": Field("/dev/ttyUSB0", string(False), "serial port of the U2D2 (or the harness's pseudo-terminal)"),
+    "baudrate": Field(1000000, integer(9600, 4500000), "bus baud rate, bit/s (must match the servos)"),
+    "arm_ids": Field([1, 2, 3, 4, 5], int_list(0), "servo ids of the arm joints, base to tip, in the "
+                     "order of the robot description's arm joints"),
+    "gripper_id": Field(6, integer(0, 252), "servo id of the gripper"),
+    "pan_id": Field(7, integer(0, 252), "servo id of the head pan"),
+    "tilt_id": Field(8, integer(0, 252), "servo id of the head tilt"),
+    "read_timeout": Field(0.05, number(0.005, 1.0), "a sync read that has not answered in this long, s, failed"),
+    "stale_after": Field(0.25, number(0.02, 5.0), "joint state older than this, s, is a FAULT"),
+}
+
+register_section(SECTION, FIELDS, __name__)
