@@ -12,7 +12,9 @@ from fetchd.errors import ConfigError
 def test_builtin_driver_sections_are_owned_by_their_drivers():
     assert fconfig._OWNERS["fake"] == "fetchd.drivers.fake.schema"
     assert fconfig._OWNERS["sim"] == "fetchd.sim_driver.schema"
-    assert list(fconfig.SCHEMA)[-2:] == ["fake", "sim"]
+    assert fconfig._OWNERS["can"] == "fetchd.drivers.can.schema"
+    # driver sections come after the core ones, in BUILTIN_SECTIONS order
+    assert list(fconfig.SCHEMA)[-5:] == ["fake", "sim", "realsense", "can", "dynamixel"]
 
 
 def test_the_schema_is_complete_without_importing_pybullet():
