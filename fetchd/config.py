@@ -342,7 +342,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
 
 #: modules holding the built-in packages' own sections (``SECTION`` name and ``FIELDS``): the
 #: manipulation job's, then the built-in drivers'
-BUILTIN_SECTIONS = ("fetchd.manipulation.schema", "fetchd.drivers.fake.schema", "fetchd.sim_driver.schema",
+BUILTIN_SECTIONS = ("fetchd.localisation.schema", "fetchd.manipulation.schema", "fetchd.speech.schema",
+                    "fetchd.mission.schema", "fetchd.drivers.fake.schema", "fetchd.sim_driver.schema",
                     "fetchd.drivers.realsense.schema", "fetchd.drivers.can.schema",
                     "fetchd.drivers.dynamixel.schema")
 #: entry-point group through which a plug-in driver brings its section: the entry point

@@ -1,0 +1,11 @@
+"""The ``[speech]`` config section, owned by :mod:`fetchd.speech` (imports nothing heavy)."""
+
+from __future__ import annotations
+
+from ..config import Field, boolean, integer, number, one_of, string, register_section
+
+SECTION = "speech"
+FIELDS: dict[str, Field] = {
+}
+
+register_section(SECTION, FIELDS, __name__)
