@@ -278,6 +278,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "upsample": Field(1, integer(0, 3), "times the image is upsampled to find faces (1 finds faces "
                           "down to about 40 px; each step costs about 4x)"),
         "jitters": Field(1, integer(1, 100), "re-samplings per encoding (more: slightly more accurate, linearly slower)"),
+        "sim_enrol": Field(True, boolean, "in a simulated world, enrol its people's faces in a sim face set "
+                           "(daemon.state_dir/sim-faces) recognised beside faces.dir"),
         "reuse_s": Field(1.0, number(0.0, 10.0), "a face that stays where it was recognised keeps its name this "
                          "long before it is encoded again (0: encode every face in every frame)"),
     },

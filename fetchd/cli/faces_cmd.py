@@ -30,10 +30,14 @@ def _configure(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="faces_action", metavar="ACTION")
     sub.add_parser("list", help="list enrolled people, their photos and which are encoded",
                    description="List enrolled people, their photos and which are encoded.")
-    add = sub.add_parser("add", help="enrol a photo showing exactly one face",
-                         description="Enrol a photo of NAME: it must show exactly one face.")
+    add = sub.add_parser("add", help="enrol a photo showing exactly one face (or the largest, --largest)",
+                         description="Enrol a photo of NAME: it must show exactly one face, or with "
+                                     "--largest the largest face is taken (and stored cropped). A "
+                                     "running daemon picks the enrolment up within seconds.")
     add.add_argument("name", metavar="NAME", help="the person's name (becomes their folder's name)")
     add.add_argument("image", metavar="IMAGE", help="photo file (.jpg, .jpeg, .png, .bmp, .webp)")
+    add.add_argument("--largest", action="store_true",
+                     help="if the photo shows several faces, take the largest instead of refusing it")
 
 
 def _faces_config(args: argparse.Namespace) -> dict:
@@ -73,11 +77,19 @@ def _add(args: argparse.Namespace, ctl: Ctl, cfg: dict) -> int:
     name = validate_name(args.name)        # refuse a bad name before loading dlib
     from ..perception.faces import DlibFaceEncoder
     store = FaceStore(cfg["dir"])
-    path = store.add(name, args.image, DlibFaceEncoder.from_config(cfg))
+    done = store.enrol(name, args.image, DlibFaceEncoder.from_config(cfg), largest=args.largest)
     photos = len(store.people().get(name, []))
-    ctl.emit({"name": name, "photo": str(path), "photos": photos},
-             lambda r: f"enrolled {r['name']}: {r['photo']} ({r['photos']} photo"
-                       f"{'s' if r['photos'] != 1 else ''})")
+
+    def render(r: dict) -> str:
+        lines = [f"enrolled {r['name']}: {r['photo']} ({r['photos']} photo{'s' if r['photos'] != 1 else ''})"]
+        if len(r["faces"]) > 1:
+            lines.append(f"  found {len(r['faces'])} faces; took the largest:")
+            for i, f in enumerate(r["faces"]):
+                lines.append(f"  {'*' if i == r['chosen'] else ' '} {f['right'] - f['left']}x"
+                             f"{f['bottom'] - f['top']} px at ({f['left']}, {f['top']})")
+        return "\n".join(lines)
+
+    ctl.emit({"name": name, **done.to_dict(), "photos": photos}, render)
     return EXIT_OK
 
 

@@ -40,7 +40,7 @@ def make_perception(config: Mapping[str, Any], drivers: DriverSet, poses: PoseBu
                         "(get a model with `fetchd model export` and set perception.model); "
                         "camera frames still feed the map")
             return PerceptionWorker(config, drivers["camera"], None, poses, events, drivers.clock,
-                                    tags=_tags(config), faces=_faces(config))
+                                    tags=_tags(config), faces=_faces(config, drivers))
         log.warning("NO YOLO MODEL CONFIGURED (perception.model is empty): using the simulator's "
                     "GROUND-TRUTH detector instead of vision; set perception.model to an .onnx file "
                     "to run the real detector")
@@ -49,7 +49,7 @@ def make_perception(config: Mapping[str, Any], drivers: DriverSet, poses: PoseBu
     detector = make_detector(cfg, groundtruth)
     log.info("perception: %s", detector.describe())
     return PerceptionWorker(cfg, drivers["camera"], detector, poses, events, drivers.clock,
-                            tags=_tags(config), faces=_faces(config))
+                            tags=_tags(config), faces=_faces(config, drivers))
 
 
 def _tags(config: Mapping[str, Any]):
@@ -62,17 +62,63 @@ def _tags(config: Mapping[str, Any]):
         return None
 
 
-def _faces(config: Mapping[str, Any]):
-    """The face recogniser, or None when face_recognition is missing or the face set is empty."""
+def _faces(config: Mapping[str, Any], drivers: DriverSet):
+    """The face recogniser, or None when face_recognition is missing.
+
+    It is built even when nobody is enrolled yet, so that a person enrolled into
+    the running daemon's face set (``fetchctl faces add``) is recognised without
+    a restart. In a simulated world whose driver knows its people's faces, and
+    with ``faces.sim_enrol`` on, those people are enrolled in a sim face set in
+    the state directory, recognised beside the user's own set — and the log says so.
+    """
     from pathlib import Path
-    face_dir = Path(config["faces"]["dir"])
-    if not face_dir.is_dir() or not any(p.is_dir() for p in face_dir.iterdir()):
-        log.info("face recognition is off: no face set at %s (add people with `fetchctl faces add`)",
-                 face_dir)
-        return None
     try:
-        from ..perception.faces import FaceRecogniser
-        return FaceRecogniser.from_config(config)
+        from ..perception.faces import DlibFaceEncoder, FaceRecogniser
+        encoder = DlibFaceEncoder.from_config(config["faces"])
     except (FetchdError, ImportError) as exc:
         log.warning("face recognition is off: %s", exc)
         return None
+    extra = []
+    if config["faces"].get("sim_enrol", True):
+        photos: dict = {}
+        for provider in drivers.providers.values():
+            photos.update(provider.known_faces())
+        if photos:
+            sim_dir = Path(config["daemon"]["state_dir"]) / "sim-faces"
+            try:
+                _enrol_sim_faces(sim_dir, photos, encoder)
+                extra.append(str(sim_dir))
+                log.warning("face recognition: the simulated world's people (%s) are enrolled in the "
+                            "sim face set %s (faces.sim_enrol); your own set is %s",
+                            ", ".join(sorted(photos)), sim_dir, config["faces"]["dir"])
+            except (FetchdError, OSError) as exc:
+                log.warning("could not enrol the simulated world's people: %s", exc)
+    try:
+        recogniser = FaceRecogniser.from_config(config, extra_dirs=extra)
+    except (FetchdError, OSError) as exc:
+        log.warning("face recognition is off: %s", exc)
+        return None
+    if not recogniser.known.names:
+        log.info("face recognition: nobody enrolled yet in %s (add people with `fetchctl faces add "
+                 "NAME IMAGE`; the running daemon picks them up)", config["faces"]["dir"])
+    return recogniser
+
+
+def _enrol_sim_faces(sim_dir, photos: Mapping[str, Any], encoder) -> None:
+    """One photo per person in ``sim_dir`` (kept between runs: encodings are cached there)."""
+    import tempfile
+    from pathlib import Path
+
+    import cv2
+
+    from ..perception.face_store import FaceStore
+    store = FaceStore(sim_dir)
+    have = store.people()
+    with tempfile.TemporaryDirectory(prefix="fetchd-sim-faces-") as tmp:
+        for name, rgb in sorted(photos.items()):
+            if have.get(name):
+                continue
+            path = Path(tmp) / f"{name}.png"
+            if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+                raise OSError(f"could not write {path}")
+            store.enrol(name, path, encoder, largest=True)

@@ -70,6 +70,14 @@ class DriverProvider(ABC):
         """Extra socket methods this driver offers (e.g. the simulator's ``sim_truth``)."""
         return {}
 
+    def known_faces(self) -> dict[str, Any]:
+        """Photos (name -> RGB array) of the people a simulated world holds, to enrol by default.
+
+        A simulator knows who lives in its world; a real driver returns nothing,
+        which is this default.
+        """
+        return {}
+
     def close(self) -> None:
         """Release resources shared by this provider's devices (after they are closed)."""
         return None

@@ -11,7 +11,8 @@ Layout (``faces.dir``, default ``/var/lib/fetchd/faces``)::
 
 A person is added by dropping photos into a folder or with ``fetchctl faces
 add NAME IMAGE``, which refuses a photo with no face or with several (the
-encoding would belong to nobody, or to the wrong person). Encoding a photo
+encoding would belong to nobody, or to the wrong person) — unless told to take
+the largest (``--largest``), when the stored copy is cropped to that face. Encoding a photo
 takes dlib a few hundred milliseconds, so encodings are computed once and kept
 in the cache keyed by the photo's relative path, size and modification time:
 a changed, added or removed photo is noticed on the next :meth:`FaceStore.load`
@@ -37,13 +38,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, Sequence
 
+import cv2
 import numpy as np
 
 from ..errors import FetchdError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["FaceStore", "FaceSetError", "EnrolmentError", "KnownFaces", "FaceEncoder",
+__all__ = ["FaceStore", "FaceSetError", "EnrolmentError", "Enrolment", "KnownFaces", "FaceEncoder",
            "validate_name", "read_rgb", "PHOTO_SUFFIXES", "CACHE_NAME"]
 
 PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".webp")
@@ -148,8 +150,9 @@ class FaceStore:
             except FaceSetError:
                 log.warning("face set %s: ignoring folder %r (not a valid person name)", self.root, d.name)
                 continue
-            out[d.name] = sorted(p for p in d.iterdir()
-                                 if p.is_file() and p.suffix.lower() in PHOTO_SUFFIXES)
+            out[d.name] = sorted(p for p in d.iterdir()   # dot-files: a half-written enrolment
+                                 if p.is_file() and not p.name.startswith(".")
+                                 and p.suffix.lower() in PHOTO_SUFFIXES)
         return out
 
     def cached_status(self) -> dict[str, tuple[int, int]]:
@@ -198,11 +201,32 @@ class FaceStore:
         arr = np.stack(encs) if encs else np.zeros((0, 128))
         return KnownFaces(names, arr, problems, reused, computed)
 
-    def add(self, name: str, image: str | os.PathLike, encoder: FaceEncoder) -> Path:
-        """Enrol one photo of ``name``: exactly one face, copied into the person's folder.
+    def signature(self) -> tuple:
+        """What the set is made of — each photo's path, size and modification time — to notice
+        a change (an enrolment, a photo dropped in or removed) without encoding anything."""
+        out = []
+        for name, photos in self.people().items():
+            for p in photos:
+                try:
+                    st = p.stat()
+                except OSError:
+                    continue
+                out.append((name, p.name, st.st_size, st.st_mtime_ns))
+        return tuple(out)
 
-        Returns the stored photo's path. The photo is encoded here (that is how
-        the face is counted) and the encoding goes straight into the cache.
+    def add(self, name: str, image: str | os.PathLike, encoder: FaceEncoder) -> Path:
+        """Enrol one photo of ``name`` showing exactly one face; the stored photo's path."""
+        return self.enrol(name, image, encoder).path
+
+    def enrol(self, name: str, image: str | os.PathLike, encoder: FaceEncoder,
+              largest: bool = False) -> "Enrolment":
+        """Enrol one photo of ``name``, copied into the person's folder.
+
+        The photo must show exactly one face, or with ``largest`` the largest of
+        several is taken (a group photo, a portrait with a face on a badge) and
+        the stored copy is cropped to it, so the set never holds an ambiguous
+        photo. The photo is encoded here (that is how faces are counted) and the
+        encoding goes straight into the cache.
         """
         name = validate_name(name)
         src = Path(image)
@@ -216,23 +240,35 @@ class FaceStore:
             raise EnrolmentError(
                 f"refused {src}: no face found; use a photo where {name}'s face is clearly "
                 "visible, frontal and at least about 80 pixels tall")
-        if len(boxes) > 1:
+        boxes = sorted(boxes, key=_box_area, reverse=True)
+        if len(boxes) > 1 and not largest:
             raise EnrolmentError(
-                f"refused {src}: found {len(boxes)} faces; use a photo showing only {name} "
-                "(crop it to their face)")
-        enc = encoder.encode(rgb, boxes)[0]
+                f"refused {src}: found {len(boxes)} faces ({describe_boxes(boxes)}); use a photo "
+                f"showing only {name}, crop it to their face, or pass --largest to take the largest")
+        chosen = boxes[0]
         digest = hashlib.sha256(src.read_bytes()).hexdigest()[:8]
         folder = self.root / name
         folder.mkdir(parents=True, exist_ok=True)
-        dst = folder / f"{_safe_stem(src.stem)}-{digest}{src.suffix.lower()}"
-        tmp = dst.with_name(f".{dst.name}.tmp")
-        shutil.copyfile(src, tmp)
+        if len(boxes) > 1:
+            # store only the chosen face (with a margin), so re-encoding the photo later finds one
+            rgb, chosen = _crop_to(rgb, chosen)
+            dst = folder / f"{_safe_stem(src.stem)}-{digest}-face.png"
+            tmp = dst.with_name(f".{dst.stem}.tmp.png")     # imwrite picks the format by extension
+            if not cv2.imwrite(str(tmp), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 3]):
+                raise FaceSetError(f"could not write {tmp}")
+            located = encoder.locate(rgb)
+            chosen = max(located, key=_box_area) if located else chosen
+        else:
+            dst = folder / f"{_safe_stem(src.stem)}-{digest}{src.suffix.lower()}"
+            tmp = dst.with_name(f".{dst.name}.tmp")
+            shutil.copyfile(src, tmp)
+        enc = encoder.encode(rgb, [chosen])[0]
         os.replace(tmp, dst)
         cache = self._read_cache(encoder.settings)
         st = dst.stat()
         cache[self._key(dst)] = _Entry(st.st_size, st.st_mtime_ns, np.asarray(enc, dtype=np.float64))
         self._write_cache(cache, encoder.settings)
-        return dst
+        return Enrolment(dst, tuple(tuple(int(v) for v in b) for b in boxes), 0)
 
     # ---------------------------------------------------------------- internals
 
@@ -294,6 +330,39 @@ class FaceStore:
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise
+
+
+@dataclass(frozen=True)
+class Enrolment:
+    """One enrolled photo: where it is stored, every face found (largest first, ``(top, right,
+    bottom, left)`` pixels as face_recognition gives them) and which one was taken."""
+
+    path: Path
+    boxes: tuple[tuple[int, int, int, int], ...]
+    chosen: int
+
+    def to_dict(self) -> dict:
+        return {"photo": str(self.path), "faces": [dict(zip(("top", "right", "bottom", "left"), b))
+                                                    for b in self.boxes], "chosen": self.chosen}
+
+
+def _box_area(box) -> int:
+    top, right, bottom, left = box
+    return max(0, bottom - top) * max(0, right - left)
+
+
+def describe_boxes(boxes) -> str:
+    """``"160x170 px at (150, 30), 90x90 px at (400, 60)"``: where each face is, for people."""
+    return ", ".join(f"{r - l}x{b - t} px at ({l}, {t})" for t, r, b, l in boxes)
+
+
+def _crop_to(rgb: np.ndarray, box, margin: float = 0.6) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+    """The image cropped round ``box`` with ``margin`` of its size on each side; the box in the crop."""
+    top, right, bottom, left = box
+    h, w = rgb.shape[:2]
+    mh, mw = int((bottom - top) * margin), int((right - left) * margin)
+    r0, r1, c0, c1 = max(0, top - mh), min(h, bottom + mh), max(0, left - mw), min(w, right + mw)
+    return np.ascontiguousarray(rgb[r0:r1, c0:c1]), (top - r0, right - c0, bottom - r0, left - c0)
 
 
 def _safe_stem(stem: str) -> str:

@@ -29,10 +29,17 @@ has found people in the frame, their head regions (the top of each ``person``
 box) are also searched at ``HEAD_SCALE`` × their size, which finds faces about
 twice as far away for a fraction of a full-frame pass. A face found both ways
 is kept once, from the full frame.
+
+The face set can change under a running daemon (``fetchctl faces add``, photos
+dropped into a folder): every ``WATCH_S`` of frame time the recogniser compares
+the sets' listings (:meth:`~.face_store.FaceStore.signature`, no encoding) and
+reloads when they differ, so an enrolment takes effect without a restart. With
+nobody enrolled it recognises nothing (and spends nothing) until someone is.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import threading
 from dataclasses import dataclass
@@ -49,7 +56,11 @@ from .face_store import FaceStore, KnownFaces
 __all__ = ["FaceDetection", "FaceRecogniser", "DlibFaceEncoder", "RateLimiter",
            "FaceRecognitionUnavailable", "UNKNOWN", "match_faces"]
 
+log = logging.getLogger(__name__)
+
 UNKNOWN = "unknown"
+#: seconds of frame time between checks of the face sets for a change on disk
+WATCH_S = 2.0
 HOW_TO_INSTALL = ("pip install dlib-bin 'setuptools<81' && "
                   "pip install --no-deps face_recognition face_recognition_models Click "
                   "(the 'faces' extra; never let pip build dlib from source)")
@@ -189,12 +200,15 @@ class FaceRecogniser:
     """Names the faces in frames, against a face set, at a limited rate (one worker owns it)."""
 
     def __init__(self, store: FaceStore, encoder: DlibFaceEncoder, *, tolerance: float = 0.6,
-                 rate_hz: float = 10.0, reuse_s: float = 1.0, reuse_iou: float = 0.5) -> None:
+                 rate_hz: float = 10.0, reuse_s: float = 1.0, reuse_iou: float = 0.5,
+                 extra_stores: Sequence[FaceStore] = ()) -> None:
         if not 0.0 < tolerance <= 1.0:
             raise ValueError(f"tolerance must be in (0, 1], got {tolerance!r}")
         if reuse_s < 0 or not 0.0 < reuse_iou <= 1.0:
             raise ValueError("reuse_s must be >= 0 seconds and reuse_iou in (0, 1]")
         self.store = store
+        #: every set recognised from: the user's, then e.g. the simulated world's people
+        self.stores = (store, *extra_stores)
         self.encoder = encoder
         self.tolerance = float(tolerance)
         self.limiter = RateLimiter(rate_hz)
@@ -203,22 +217,56 @@ class FaceRecogniser:
         self.encoded = 0                  # faces encoded so far (the costly step), for status
         self.reused = 0                   # faces that kept a recent identity instead
         self._recent: list[tuple[tuple[int, int, int, int], str, float, float]] = []
-        self.known = store.load(encoder)
+        self._signature = self._sets_signature()
+        self._next_watch = -math.inf
+        self.reloads = 0
+        self.known = self._load()
 
     @classmethod
-    def from_config(cls, cfg: Mapping[str, Any]) -> "FaceRecogniser":
+    def from_config(cls, cfg: Mapping[str, Any], extra_dirs: Sequence[str] = ()) -> "FaceRecogniser":
         sec = settings.section(cfg, "faces")
         return cls(FaceStore(sec.dir), DlibFaceEncoder.from_config(sec), tolerance=sec.tolerance,
-                   rate_hz=sec.rate_hz, reuse_s=sec.reuse_s)
+                   rate_hz=sec.rate_hz, reuse_s=sec.reuse_s,
+                   extra_stores=[FaceStore(d) for d in extra_dirs])
 
     def reload(self) -> KnownFaces:
-        """Re-read the face set (cheap when nothing changed: a stat per photo); call after enrolment.
+        """Re-read the face sets (cheap when nothing changed: a stat per photo).
 
         Recent identities are forgotten, since a newly enrolled person may be one of them.
         """
-        self.known = self.store.load(self.encoder)
+        self._signature = self._sets_signature()
+        self.known = self._load()
         self._recent = []
+        self.reloads += 1
         return self.known
+
+    def _load(self) -> KnownFaces:
+        sets = [s.load(self.encoder) for s in self.stores]
+        if len(sets) == 1:
+            return sets[0]
+        return KnownFaces([n for k in sets for n in k.names],
+                          np.concatenate([k.encodings for k in sets]) if sets else np.zeros((0, 128)),
+                          [p for k in sets for p in k.problems], sum(k.reused for k in sets),
+                          sum(k.computed for k in sets))
+
+    def _sets_signature(self) -> tuple:
+        return tuple(s.signature() for s in self.stores)
+
+    def watch(self, stamp: float) -> bool:
+        """Reload if a face set changed on disk (checked every ``WATCH_S`` of frame time)."""
+        if stamp < self._next_watch:
+            return False
+        self._next_watch = stamp + WATCH_S
+        if self._sets_signature() == self._signature:
+            return False
+        before = set(self.known.people)
+        self.reload()
+        log.info(
+            "face set changed on disk: now %d people (%s)%s", len(self.known.people),
+            ", ".join(self.known.people) or "nobody",
+            f"; new: {', '.join(sorted(set(self.known.people) - before))}"
+            if set(self.known.people) - before else "")
+        return True
 
     def recognise(self, rgb: np.ndarray, stamp: float | None = None,
                   people: Sequence[tuple[float, float, float, float]] = ()) -> list[FaceDetection]:
@@ -284,8 +332,10 @@ class FaceRecogniser:
         return best
 
     def process(self, frame: RGBDFrame, people: Sequence = ()) -> list[FaceDetection] | None:
-        """:meth:`recognise` on a frame if the rate limit allows; None when the frame is skipped."""
-        if not self.limiter.ready(frame.stamp):
+        """:meth:`recognise` on a frame if the rate limit allows; None when the frame is skipped
+        (and while nobody is enrolled)."""
+        self.watch(frame.stamp)
+        if len(self.known.names) == 0 or not self.limiter.ready(frame.stamp):
             return None
         return self.recognise(frame.color, frame.stamp, people)
 

@@ -113,6 +113,11 @@ class SimProvider(DriverProvider):
             out["trial"] = {"class": prm.trial_class, "surface": prm.trial_surface, "clutter": prm.trial_clutter}
         return out
 
+    def known_faces(self) -> dict[str, Any]:
+        """The face photo of each person in this world (what their face plates show)."""
+        from .textures import face_photo
+        return {person.face: face_photo(person.face) for person in self.sim.spec.people}
+
     def rpc_methods(self) -> dict[str, Callable[[dict], Any]]:
         return {"sim_truth": self._sim_truth}
 

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from fetchd.drivers.types import Intrinsics, RGBDFrame
-from fetchd.perception.face_store import (CACHE_NAME, EnrolmentError, FaceSetError, FaceStore,
+from fetchd.perception.face_store import (CACHE_NAME, EnrolmentError, FaceSetError, FaceStore, KnownFaces,
                                           validate_name)
 from fetchd.perception.faces import UNKNOWN, FaceRecogniser, RateLimiter
 
@@ -256,6 +256,7 @@ class _NoFaces:
 
 def test_rate_limiter_holds_recognition_to_ten_hertz(tmp_path):
     rec = FaceRecogniser(FaceStore(tmp_path), _NoFaces(), rate_hz=10.0)
+    rec.known = KnownFaces(["someone"], np.zeros((1, 128)))   # nobody enrolled would skip every frame
     intr = Intrinsics(64, 48, 50.0, 50.0, 31.5, 23.5)
     ran = 0
     for i in range(91):                     # 3 s of frames at 30 Hz
