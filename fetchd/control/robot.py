@@ -31,6 +31,7 @@ from ..events import EventBus
 from .freshness import StaleBudgets, newest_readings
 from .joints import JointSlots, check_targets
 from .loop import ControlLoop
+from .map_frame import MapFrame
 from .probe import ProbeSettings, ResetProbe
 from .reset import ResetMixin
 from .realtime import enter_realtime, set_switch_interval
@@ -73,6 +74,8 @@ class Robot(ResetMixin):
         #: devices whose latched fault was a stall (FaultCode.needs_probe) since the last reset
         self._needs_probe: set[str] = set()
         self._odom = Odometry(Pose2D(), 0.0, 0.0, self.clock.now())
+        #: map <- odom correction localisation maintains; identity while nothing localises
+        self.map_frame = MapFrame()
         self._last_now: float | None = None
         self._output = (0.0, 0.0)
         self._state = "starting"
@@ -201,7 +204,13 @@ class Robot(ResetMixin):
 
     @property
     def odometry(self) -> Odometry:
+        """What the wheels say (drifts); :attr:`pose` is where the robot is on the map."""
         return self._odom
+
+    @property
+    def pose(self) -> Pose2D:
+        """The robot's pose on the map: odometry corrected by localisation (:attr:`map_frame`)."""
+        return self.map_frame.to_map(self._odom.pose)
 
     def status(self) -> dict:
         odom = self._odom
@@ -211,7 +220,8 @@ class Robot(ResetMixin):
             "state": self._state,
             "health": {k: h.to_dict() for k, h in self._health.items()},
             "drivers": dict(self.drivers.choice),
-            "pose": odom.pose.to_dict(),
+            "pose": self.map_frame.to_map(odom.pose).to_dict(),
+            "odometry": odom.pose.to_dict(),
             "velocity": {"linear": v, "angular": w},
             "command": None if cmd is None else {
                 "linear": cmd.linear, "angular": cmd.angular,

@@ -96,7 +96,7 @@ class Daemon:
         if interval:
             self.robot.tick_hooks.append(self._make_watchdog_pinger(interval / 2.0))
         self._unsubscribe = self.events.subscribe(self._on_event)
-        self.poses = PoseBuffer()
+        self.poses = PoseBuffer(frame=self.robot.map_frame)
         self.robot.tick_hooks.append(lambda now: self.poses.add(self.robot.odometry))
         self.perception = make_perception(self.config, self.drivers, self.poses, self.events)
         # compile the planner now (seconds on a cold numba cache, holding the GIL), not on the

@@ -102,6 +102,22 @@ class Pose2D:
     def to_dict(self) -> dict:
         return {"x": self.x, "y": self.y, "theta": self.theta}
 
+    # SE(2) algebra: a pose is also the transform from its own frame to its parent's
+    def compose(self, other: "Pose2D") -> "Pose2D":
+        """``self ∘ other``: ``other`` (given in this pose's frame) expressed in the parent frame."""
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        return Pose2D(self.x + c * other.x - s * other.y, self.y + s * other.x + c * other.y,
+                      wrap_angle(self.theta + other.theta))
+
+    def inverse(self) -> "Pose2D":
+        """The transform back: ``p.compose(p.inverse())`` is the identity."""
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        return Pose2D(-c * self.x - s * self.y, s * self.x - c * self.y, wrap_angle(-self.theta))
+
+    def relative_to(self, base: "Pose2D") -> "Pose2D":
+        """This pose in ``base``'s frame (``base.compose(result) == self``): an odometry delta."""
+        return base.inverse().compose(self)
+
 
 @dataclass(frozen=True)
 class RGBDFrame:

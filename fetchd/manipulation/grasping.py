@@ -82,7 +82,7 @@ class GraspPhases:
         if job.tilt is None:
             best = self.perception.best(str(job.target))
             if best is not None:
-                point = world_to_base(self.robot.odometry.pose, best.position)
+                point = world_to_base(self.robot.pose, best.position)
                 if job.repositions < self.cfg.max_repositions and self._settle_base(job, point):
                     return   # from the tracked position: a close-up the detector misses needs no look first
                 self._aim(job, look_tilt(self.description, point, job.pan))
@@ -214,7 +214,7 @@ class GraspPhases:
         except Unreachable as exc:
             self._fail_attempt(job, Cause.OUT_OF_REACH, exc.reason, retry=False)
             return
-        pose = self.robot.odometry.pose
+        pose = self.robot.pose
         theta = pose.theta + hint.rotate
         job.reposition_goal = (pose.x + hint.creep * math.cos(theta), pose.y + hint.creep * math.sin(theta), theta)
         job.reposition_turned = False
@@ -223,7 +223,7 @@ class GraspPhases:
 
     def _phase_reposition(self, job: ManipJob, frame: RGBDFrame, detections, now: float) -> None:
         gx, gy, gtheta = job.reposition_goal
-        pose = self.robot.odometry.pose
+        pose = self.robot.pose
         dur = self.cfg.command_duration
         turn = math.atan2(math.sin(gtheta - pose.theta), math.cos(gtheta - pose.theta))
         if not job.reposition_turned and abs(turn) > TURN_DONE:

@@ -54,7 +54,7 @@ class PlacePhases:
             best = self.perception.best(str(tgt))
             if best is None:
                 raise PlaceError(f"place: {tgt} has not been seen (approach it first)")
-            x, y, _ = world_to_base(self.robot.odometry.pose, best.position)
+            x, y, _ = world_to_base(self.robot.pose, best.position)
             r = math.hypot(x, y)
             if r > 1e-6:
                 x, y = x + BIN_BEHIND_TAG * x / r, y + BIN_BEHIND_TAG * y / r

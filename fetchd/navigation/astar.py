@@ -73,11 +73,13 @@ class PlanResult:
 
 
 def plan(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
-         max_expansions: int = 50000) -> PlanResult:
+         max_expansions: int = 50000, weights: np.ndarray | None = None) -> PlanResult:
     """Cheapest 8-connected path from ``start`` to ``goal`` (row, col) avoiding ``blocked`` cells.
 
     The path lists cells from start to goal, both included; ``cost`` is in cells
-    (multiply by the resolution for metres).
+    (multiply by the resolution for metres). ``weights`` (same shape, each ≥ 1)
+    multiplies the cost of stepping *into* a cell: the navigator crosses unknown
+    space at a price this way. Weights ≥ 1 keep the Euclidean heuristic admissible.
     """
     blocked = np.asarray(blocked, dtype=bool)
     if blocked.ndim != 2:
@@ -92,8 +94,15 @@ def plan(blocked: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
         return PlanResult("ok", [tuple(start)], 0.0, 0, "start is the goal")
 
     w2 = w + 2  # one blocked cell of padding all round: neighbours never need bounds checks
-    free = np.zeros((h + 2, w2), dtype=np.uint8)
-    free[1:-1, 1:-1] = ~blocked
+    free = np.zeros((h + 2, w2), dtype=np.float64)   # per-cell step weight; 0 is blocked
+    if weights is None:
+        free[1:-1, 1:-1] = ~blocked
+    else:
+        weights = np.asarray(weights, dtype=np.float64)
+        if weights.shape != blocked.shape or not np.all(weights[~blocked] >= 1.0):
+            raise ValueError(f"weights must have the mask's shape {blocked.shape} and be >= 1 "
+                             "on unblocked cells")
+        free[1:-1, 1:-1] = np.where(blocked, 0.0, weights)
     s_idx = (int(start[0]) + 1) * w2 + int(start[1]) + 1
     g_idx = (int(goal[0]) + 1) * w2 + int(goal[1]) + 1
     status, cost, expansions, cells = _compiled()(free.ravel(), w2, s_idx, g_idx, int(max_expansions))
@@ -122,7 +131,8 @@ def warm_up() -> float:
 
 
 def _search(free, w2, s_idx, g_idx, max_expansions):
-    """A* over the padded free-cell mask ``free`` (flat uint8, row stride ``w2``), compiled by numba.
+    """A* over the padded cell weights ``free`` (flat float64, row stride ``w2``; 0 is blocked, a
+    step into a cell costs its weight times the step length), compiled by numba.
 
     Returns ``(status, cost, expansions, path)``, the path as flat cell indices
     from start to goal (empty unless the status is ``_OK``). The open set is a
@@ -194,9 +204,9 @@ def _search(free, w2, s_idx, g_idx, max_expansions):
             if at == -2:                        # closed: final (the heuristic is consistent)
                 continue
             if k < 4:
-                ng = g0 + 1.0
+                ng = g0 + free[nb]
             elif free[cur + d_off[k] - d_col[k]] or free[cur + d_col[k]]:
-                ng = g0 + SQRT2                 # not between two blocked side cells
+                ng = g0 + SQRT2 * free[nb]      # not between two blocked side cells
             else:
                 continue
             if not ng < g[nb] - eps:

@@ -170,7 +170,10 @@ class OccupancyGrid:
         clipped to the grid and drawn, all in one OpenCV call, into a per-frame
         mask of passed cells; hit cells are marked from the rays' end points.
         """
-        rays = raycast.cast(frame, pose, self.cfg)
+        return self.integrate_rays(raycast.cast(frame, pose, self.cfg))
+
+    def integrate_rays(self, rays: "raycast.RaySegments") -> IntegrationStats:
+        """Add one frame's classified rays, already in world coordinates (see :meth:`integrate`)."""
         v = rays.valid
         if v.any():
             xs = np.concatenate((rays.ax[v], rays.bx[v]))
@@ -290,6 +293,19 @@ class OccupancyGrid:
     def certain_mask(self) -> np.ndarray:
         """Occupied cells certified by the two-viewpoint rule."""
         return self.certain & self.occupied()
+
+    def enclosed_unknown_area(self) -> float:
+        """Unknown floor (m²) inside the convex hull of everything seen: what a search that ends
+        "not found" left unexplored within the home's outer walls (a good one leaves little)."""
+        known = ~self.unknown()
+        rr, cc = np.nonzero(known)
+        if rr.size < 3:
+            return 0.0
+        hull = cv2.convexHull(np.stack((cc, rr), axis=1).astype(np.int32))
+        inside = np.zeros(self.log_odds.shape, dtype=np.uint8)
+        cv2.fillConvexPoly(inside, hull, 1)
+        unknown = inside.astype(bool) & self.unknown() & ~self.swept
+        return float(np.count_nonzero(unknown)) * self.resolution ** 2
 
     def inflated(self, radius: float | None = None, certain_only: bool = False) -> np.ndarray:
         """Obstacles grown by ``radius`` metres (default ``robot_radius``): where the robot's centre may not go.

@@ -34,8 +34,9 @@ class Job:
     goal_is_fallback: bool = False             # a closer look, blacklisted once reached
     history: list[str] = field(default_factory=list)
     fallback_from: dict | None = None          # the mapped outcome this vision job continues
+    route: str = "map"                         # how a goto/home travels: map | crossing | trail
 
     def to_dict(self) -> dict:
         return {"job": self.kind, "mode": self.mode, "goal": self.goal,
                 "target": None if self.target is None else str(self.target),
-                "phase": self.phase, "paused": self.paused}
+                "phase": self.phase, "paused": self.paused, "route": self.route}

@@ -24,9 +24,10 @@ from .frontiers import find_frontiers
 from .job import Job
 from .outcome import Cause
 from .reactive import forward_clearance
-from .route import plan_route, traversable
+from .route import plan_crossing, plan_route, traversable
 from .sighting import Sighting
 from .target_kinds import kind_of
+from .trail import retrace
 
 log = logging.getLogger("fetchd.navigation.navigator")
 
@@ -50,6 +51,8 @@ FALLBACK_TRIES = 3
 #: the final creep fails when it gains less than this (m) in this long (s)
 CREEP_PROGRESS = 0.02
 CREEP_TIMEOUT = 15.0
+#: reactive stops a goto or home takes (each one replans) before it fails as blocked
+MAX_TRAVEL_STOPS = 8
 #: times an approach that lost sight of its target restarts from perception's estimate
 MAX_APPROACH_RESTARTS = 3
 
@@ -130,6 +133,11 @@ class MappedBehaviours:
             cmd = self._pursue_first(job, [(goal, note)], pose, now, blocked, reach=0.0, fallback=True)
             if cmd is not None:
                 return cmd
+        # Still nothing: a frontier cut off by unknown space or by the inflation of uncertain hits
+        # may open when the robot crosses them at a cost (the reactive check guards the way).
+        cmd = self._cross_to_frontier(job, pose, now)
+        if cmd is not None:
+            return cmd
         if job.kind == "explore":
             return stop("reached", "exploration complete: no frontier left")
         return failed(Cause.NOT_FOUND, "the home is explored and the target was not found")
@@ -165,6 +173,26 @@ class MappedBehaviours:
                                       f"{r.goal[1]:.2f}): going to"))
         return sorted(out, key=lambda g: (-g[0], math.hypot(g[1][0] - pose.x, g[1][1] - pose.y)))
 
+    def _cross_to_frontier(self, job: Job, pose: Pose2D, now: float) -> Command | None:
+        """Set out across unknown or uncertain cells for the biggest rejected frontier that has
+        such a path (tried ``FALLBACK_TRIES`` a cycle; each failure is blacklisted)."""
+        rejected = sorted((r for r in self.report.rejected
+                           if r.reason in ("unreachable", "near_obstacle", "too_small")
+                           and r.size >= FALLBACK_MIN_CELLS and not self.blacklist.contains(r.goal)),
+                          key=lambda r: -r.size)
+        for r in rejected[:FALLBACK_TRIES]:
+            route = plan_crossing(self.grid, (pose.x, pose.y), r.goal, reach=self.cfg.robot_radius)
+            if route.ok:
+                job.goal_frontier = r.goal
+                job.goal_is_fallback = True
+                self.path = route.waypoints
+                self.follower.set_path(route.waypoints)
+                self.blacklist.pursue(r.goal, now, math.hypot(r.goal[0] - pose.x, r.goal[1] - pose.y))
+                return stop("plan", f"crossing unknown space to a {r.reason.replace('_', ' ')} frontier at "
+                                    f"({r.goal[0]:.2f}, {r.goal[1]:.2f})")
+            self.blacklist.add(r.goal, now, f"no path even across unknown space: {route.reason}")
+        return None
+
     def _pursue_first(self, job: Job, goals, pose: Pose2D, now: float, blocked,
                       reach: float, fallback: bool = False) -> Command | None:
         """Set out for the first of ``goals`` ((x, y), note) that has a path; blacklist the rest tried."""
@@ -185,17 +213,43 @@ class MappedBehaviours:
 
     def _travel(self, job: Job, pose: Pose2D, now: float, clearance: float,
                 goal: tuple[float, float], reach: float) -> Command:
+        """Go to ``goal``: through known free space; failing that across the unknown at a cost;
+        and, going home, back along the trail the robot drove (:mod:`.trail`)."""
         if job.phase == "plan" or not self.follower.remaining:
-            route = plan_route(self.grid, (pose.x, pose.y), goal, reach=reach)
-            if not route.ok:
-                return failed(Cause.UNREACHABLE, f"no path to ({goal[0]:.2f}, {goal[1]:.2f}): {route.reason}")
-            self.path = route.waypoints
-            self.follower.set_path(route.waypoints)
+            if math.hypot(goal[0] - pose.x, goal[1] - pose.y) <= max(reach, self.cfg.waypoint_tolerance):
+                return stop("reached", f"at ({goal[0]:.2f}, {goal[1]:.2f})")
+            if job.reactive_stops > MAX_TRAVEL_STOPS:
+                return failed(Cause.BLOCKED, f"{job.reactive_stops} reactive stops on the way to "
+                                             f"({goal[0]:.2f}, {goal[1]:.2f})")
+            waypoints, job.route, why = self._route_to(job, pose, goal, reach)
+            if waypoints is None:
+                return failed(Cause.UNREACHABLE, f"no path to ({goal[0]:.2f}, {goal[1]:.2f}): {why}")
+            self.path = waypoints
+            self.follower.set_path(waypoints)
             job.phase = "follow"
+            if job.route != "map":
+                self.events.publish("navigation", state="progress", job=job.kind,
+                                    note=f"{why}: going by the {job.route}")
         cmd = self._follow(now, pose, clearance)
         if cmd.kind == "replan":
             job.phase = "plan"
         return cmd
+
+    def _route_to(self, job: Job, pose: Pose2D, goal, reach: float):
+        """``(waypoints or None, route kind, why)``: the first of map, crossing and (home) trail."""
+        start = (pose.x, pose.y)
+        route = plan_route(self.grid, start, goal, reach=reach)
+        if route.ok:
+            return route.waypoints, "map", ""
+        why = route.reason
+        crossing = plan_crossing(self.grid, start, goal, reach=reach)
+        if crossing.ok:
+            return crossing.waypoints, "crossing", f"no path through known free space ({why})"
+        if job.kind == "home":
+            waypoints = retrace(self.localisation.trail(), goal)
+            if len(waypoints) >= 2:
+                return [start, *waypoints[1:]], "trail", f"no path on the map ({why})"
+        return None, "map", why
 
     def _mapped_approach(self, job: Job, frame: RGBDFrame, sighting: Sighting | None,
                          pose: Pose2D, now: float) -> Command:

@@ -49,6 +49,7 @@ from .follower import PathFollower
 from .frontiers import FrontierBlacklist, FrontierReport
 from .grid import OccupancyGrid
 from .job import Job
+from .localising import NavLocalisation
 from .map_image import render, save_png
 from .mapped import BACKUP_SPEED, MappedBehaviours
 from .outcome import Cause, NavOutcome
@@ -81,8 +82,10 @@ class Navigator(MappedBehaviours):
         self.clock = robot.clock
         self.map_dir = Path(map_dir)
         start = robot.odometry.pose
-        self.grid = OccupancyGrid(config, origin=start)
-        self.home = start
+        self.localisation = NavLocalisation(config, self.cfg, robot.map_frame, start)
+        self.grid = OccupancyGrid(config, origin=robot.pose)
+        #: home is a pose on the (corrected) map
+        self.home = robot.pose
         self.blacklist = FrontierBlacklist(config)
         self.follower = PathFollower(config)
         self.report = FrontierReport()
@@ -130,7 +133,7 @@ class Navigator(MappedBehaviours):
             return self.status()
 
     def set_home(self) -> dict:
-        self.home = self.robot.odometry.pose
+        self.home = self.robot.pose
         return {"home": self.home.to_dict()}
 
     def approach(self, target: Target | str, mode: str | None = None) -> dict:
@@ -204,11 +207,15 @@ class Navigator(MappedBehaviours):
             return
         t0 = time.perf_counter()
         try:
-            capture_pose = self.poses.pose_at(frame.stamp)
+            capture_odom = self.poses.odom_at(frame.stamp)
         except FetchdError:
-            capture_pose = self.robot.odometry.pose
-        self.grid.integrate(frame, capture_pose)
-        pose = self.robot.odometry.pose
+            capture_odom = self.robot.odometry.pose
+        seen = self.localisation.localise(frame, capture_odom)
+        if seen.rebuilt:
+            self.grid = self.localisation.rebuild(self.grid.origin)
+        self.grid.integrate_rays(seen.rays)
+        self.localisation.record_path(self.robot.odometry.pose)
+        pose = self.robot.pose
         self.grid.mark_swept(pose.x, pose.y)
         with self._lock:
             job = self._job
@@ -274,7 +281,7 @@ class Navigator(MappedBehaviours):
     def _apply(self, job: Job, cmd: Command) -> None:
         last = self.last_command
         if last is None or (last.kind, last.reason) != (cmd.kind, cmd.reason):
-            pose = self.robot.odometry.pose
+            pose = self.robot.pose
             log.debug("navigation t=%.1f at (%.2f, %.2f, %.0f deg) %s: %s", self.clock.now(), pose.x, pose.y,
                       math.degrees(pose.theta), cmd.kind, cmd.reason)
         self.last_command = cmd
@@ -330,10 +337,12 @@ class Navigator(MappedBehaviours):
         self.blacklist.release()
         if job is None:
             return
-        pose = self.robot.odometry.pose
+        pose = self.robot.pose
         self.last_map = self._save_map(job)
         self.last_result = {**outcome.to_dict(), "pose": pose.to_dict(), "map": self.last_map,
-                            "sim_time": self.clock.now() - job.started}
+                            "sim_time": self.clock.now() - job.started,
+                            "odometry": self.robot.odometry.pose.to_dict(), "route": job.route,
+                            "unknown_m2": round(self.grid.enclosed_unknown_area(), 2)}
         if job.fallback_from is not None:
             self.last_result["fallback_from"] = job.fallback_from
         if job.kind == "approach" and self._approach is not None and self._approach.goal:
@@ -346,7 +355,7 @@ class Navigator(MappedBehaviours):
     def _save_map(self, job: Job) -> str | None:
         try:
             target = self._approach.goal if (job.kind == "approach" and self._approach) else None
-            image = render(self.grid, robot=self.robot.odometry.pose, path=self.path,
+            image = render(self.grid, robot=self.robot.pose, path=self.path,
                            frontiers=self.report.frontiers, rejected=self.report.rejected, target=target)
             self.map_dir.mkdir(parents=True, exist_ok=True)
             stamp = time.strftime("%Y%m%d-%H%M%S")
@@ -357,7 +366,7 @@ class Navigator(MappedBehaviours):
 
     def map_png(self) -> bytes:
         import cv2
-        image = render(self.grid, robot=self.robot.odometry.pose, path=self.path,
+        image = render(self.grid, robot=self.robot.pose, path=self.path,
                        frontiers=self.report.frontiers, rejected=self.report.rejected,
                        target=self._approach.goal if self._approach else None)
         ok, buf = cv2.imencode(".png", image)
@@ -370,7 +379,7 @@ class Navigator(MappedBehaviours):
                 "frontiers": len(self.report.frontiers),
                 "unreachable": [r.to_dict() for r in self.report.rejected_for("unreachable")],
                 "blacklisted": self.blacklist.to_list(), "last_result": self.last_result,
-                "cycle_ms": round(self.cycle_ms, 2),
+                "cycle_ms": round(self.cycle_ms, 2), "localisation": self.localisation.status(),
                 "grid": {"size": self.grid.size, "resolution": self.grid.resolution},
                 "command": None if self.last_command is None else {
                     "kind": self.last_command.kind, "linear": self.last_command.linear,

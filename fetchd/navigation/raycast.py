@@ -138,3 +138,36 @@ def cast(frame: RGBDFrame, pose: Pose2D, cfg: Any) -> RaySegments:
     ex, ey = px - cx, py - cy
     return RaySegments(ax=cx + t_a * ex, ay=cy + t_a * ey, bx=cx + t_b * ex, by=cy + t_b * ey,
                        hit=hit, valid=valid, cam_x=cx, cam_y=cy)
+
+
+def transform(rays: RaySegments, pose: Pose2D) -> RaySegments:
+    """Segments cast at the origin (robot frame: ``cast(frame, Pose2D(), cfg)``) placed at ``pose``.
+
+    Localisation needs the frame's rays before it knows where the frame was
+    taken (its scan is their obstacle hits); the grid then gets them at the
+    corrected pose, and a loop closure re-places a keyframe's stored rays.
+    """
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+
+    def place(x, y):
+        return pose.x + c * x - s * y, pose.y + s * x + c * y
+
+    ax, ay = place(rays.ax, rays.ay)
+    bx, by = place(rays.bx, rays.by)
+    cx, cy = place(rays.cam_x, rays.cam_y)
+    return RaySegments(ax=ax, ay=ay, bx=bx, by=by, hit=rays.hit, valid=rays.valid,
+                       cam_x=float(cx), cam_y=float(cy))
+
+
+def thin(rays: RaySegments, resolution: float) -> RaySegments:
+    """The informative rays with one per distinct (end cell, hit) at ``resolution`` — what a
+    keyframe keeps for re-rendering (a frame's neighbouring rays mostly end in the same cells)."""
+    v = rays.valid
+    ax, ay, bx, by, hit = rays.ax[v], rays.ay[v], rays.bx[v], rays.by[v], rays.hit[v]
+    key = np.stack((np.floor(ax / resolution), np.floor(ay / resolution), np.floor(bx / resolution),
+                    np.floor(by / resolution), hit), axis=1)
+    _, first = np.unique(key, axis=0, return_index=True)
+    first.sort()
+    keep = lambda a: a[first].astype(np.float32)   # noqa: E731 -- a keyframe stores thousands
+    return RaySegments(ax=keep(ax), ay=keep(ay), bx=keep(bx), by=keep(by), hit=hit[first],
+                       valid=np.ones(first.size, dtype=bool), cam_x=rays.cam_x, cam_y=rays.cam_y)

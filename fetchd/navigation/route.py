@@ -11,7 +11,14 @@ decides *what* it plans on and *to where*:
 * a target object's own cell is an obstacle (or unknown): the goal becomes
   the traversable cell nearest to it within ``reach`` (the planner's
   ``goal_radius``), and the approach finishes the last centimetres by creeping
-  up to the standoff.
+  up to the standoff;
+* when known free space has no path, :func:`plan_crossing` may **cross the
+  unknown and the uncertain at a cost**: unknown cells clear of every seen
+  obstacle cost ``UNKNOWN_COST`` per metre, cells blocked only by the inflation
+  of *uncertain* hits (seen from one viewpoint: a few stray returns on a door
+  frame seen at a slant) cost ``UNCERTAIN_COST``, and certain obstacles stay
+  walls. The reactive check is the guard on such a path; what the robot sees on
+  the way redraws the map and the next plan.
 """
 
 from __future__ import annotations
@@ -20,6 +27,11 @@ import numpy as np
 
 from .grid import OccupancyGrid
 from .planner import WorldPlan, plan_path
+
+#: step-cost multipliers of plan_crossing: unknown space clear of obstacles, and the inflated
+#: margin of obstacles seen from one viewpoint only
+UNKNOWN_COST = 3.0
+UNCERTAIN_COST = 8.0
 
 
 def traversable(grid: OccupancyGrid) -> np.ndarray:
@@ -47,3 +59,21 @@ def plan_route(grid: OccupancyGrid, start: tuple[float, float],
     if blocked is None:
         blocked = ~traversable(grid)
     return plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach)
+
+
+def crossing_costs(grid: OccupancyGrid) -> tuple[np.ndarray, np.ndarray]:
+    """``(blocked, weights)`` for a plan that may cross the unknown and the uncertain (see above)."""
+    radius = grid.cfg.robot_radius + grid.cfg.path_clearance
+    known = traversable(grid)
+    hard = grid.inflated(radius, certain_only=True) & ~known
+    occupied = grid.occupied()
+    unknown = grid.unknown() & ~grid.swept & ~grid.inflated(radius)
+    weights = np.where(known, 1.0, np.where(unknown, UNKNOWN_COST, UNCERTAIN_COST))
+    return hard | (occupied & ~known), weights
+
+
+def plan_crossing(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float, float], *,
+                  reach: float = 0.0) -> WorldPlan:
+    """Like :func:`plan_route`, but through unknown and uncertain cells at a cost (see above)."""
+    blocked, weights = crossing_costs(grid)
+    return plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach, weights=weights)

@@ -15,6 +15,12 @@ clocks and a frame may legitimately be stamped a few milliseconds after the
 last odometry reading. A gap between samples longer than ``max_gap`` is an
 error too: interpolating across a stalled odometry stream would hide the stall.
 
+The buffer holds odometry; :meth:`PoseBuffer.pose_at` answers on the *map*:
+the odometry pose corrected by the map frame it was given (the localisation's
+map <- odom correction, :class:`~fetchd.control.map_frame.MapFrame`), so
+detections land where the corrected map has them. :meth:`PoseBuffer.odom_at`
+is the raw odometry, which localisation itself needs.
+
 Thread-safe: the control loop adds poses while perception workers look them up.
 """
 
@@ -83,7 +89,7 @@ class PoseBuffer:
     """
 
     def __init__(self, capacity: int = 500, *, future_tolerance: float = 0.05,
-                 max_gap: float = 0.5) -> None:
+                 max_gap: float = 0.5, frame=None) -> None:
         if capacity < 2:
             raise ValueError("capacity must be at least 2 samples")
         if future_tolerance < 0 or max_gap <= 0:
@@ -91,6 +97,8 @@ class PoseBuffer:
         self.capacity = int(capacity)
         self.future_tolerance = float(future_tolerance)
         self.max_gap = float(max_gap)
+        #: the map frame poses are answered in (anything with ``to_map(Pose2D)``); None: odometry
+        self.frame = frame
         # plain lists: bisect needs O(1) indexing, and dropping the oldest of a few
         # hundred samples costs less than the lookups it keeps fast
         self._samples: list[Odometry] = []
@@ -141,7 +149,12 @@ class PoseBuffer:
             self._stamps.clear()
 
     def pose_at(self, stamp: float) -> Pose2D:
-        """The base's pose at ``stamp``; raises a :class:`PoseLookupError` subclass if unknown."""
+        """The base's pose on the map at ``stamp``; raises a :class:`PoseLookupError` subclass if unknown."""
+        odom = self.odom_at(stamp)
+        return odom if self.frame is None else self.frame.to_map(odom)
+
+    def odom_at(self, stamp: float) -> Pose2D:
+        """The base's odometry pose at ``stamp``; raises a :class:`PoseLookupError` subclass if unknown."""
         if not math.isfinite(stamp):
             raise PoseLookupError(f"cannot look up a pose at non-finite stamp {stamp!r}")
         with self._lock:

@@ -18,6 +18,7 @@ import pytest
 from fetchd import config
 from fetchd.description import DEFAULT
 from fetchd.drivers.registry import DriverSet
+from fetchd.control.map_frame import MapFrame
 from fetchd.drivers.types import Pose2D
 from fetchd.events import EventBus
 from fetchd.navigation.navigator import Navigator
@@ -44,7 +45,8 @@ def body_radius(sim) -> float:
 
 
 def stub_navigator(cfg, description, tmp_path) -> Navigator:
-    robot = SimpleNamespace(clock=None, odometry=SimpleNamespace(pose=Pose2D()))
+    robot = SimpleNamespace(clock=None, odometry=SimpleNamespace(pose=Pose2D()), pose=Pose2D(),
+                            map_frame=MapFrame())
     perception = SimpleNamespace(add_listener=lambda fn: None)
     return Navigator(cfg, robot, perception, None, EventBus(), tmp_path, description=description)
 

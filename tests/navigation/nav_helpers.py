@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from fetchd.control.map_frame import MapFrame
 from fetchd.drivers.types import Intrinsics, Pose2D
 from fetchd.navigation.params import navigation_config
 from fetchd.testing.synthetic import Box, Scene, camera_pose, render
@@ -68,8 +69,13 @@ class StubRobot:
         from fetchd.clock import ManualClock
         self.clock = ManualClock()
         self.odometry = SimpleNamespace(pose=pose)
+        self.map_frame = MapFrame()
         self.drives: list[tuple[float, float]] = []
         self.heads: list[float] = []
+
+    @property
+    def pose(self) -> Pose2D:
+        return self.map_frame.to_map(self.odometry.pose)
 
     def drive(self, linear, angular, duration, source=None):
         self.drives.append((linear, angular))

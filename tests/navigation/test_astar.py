@@ -215,3 +215,20 @@ def test_compiles_without_the_cache_where_no_cache_directory_is_writable(monkeyp
         assert astar._compiled() == ("compiled", astar._search, {"nogil": True})
     assert asked == [{"cache": True, "nogil": True}, {"nogil": True}]
     assert "without numba's cache" in caplog.text and "NUMBA_CACHE_DIR" in caplog.text
+
+
+def test_weights_price_cells_and_keep_the_path_optimal():
+    """A band of costly cells across an open grid: the plan goes round it when that is cheaper,
+    through it when not, and its cost counts the weights."""
+    import numpy as _np
+    from fetchd.navigation import astar as _astar
+    blocked = _np.zeros((21, 21), dtype=bool)
+    weights = _np.ones((21, 21))
+    weights[:, 10] = 3.0                       # a full-height band: must be crossed
+    res = _astar.plan(blocked, (10, 0), (10, 20), weights=weights)
+    assert res.ok and abs(res.cost - (20 + 2.0)) < 1e-6   # 20 steps, one of them at 3x
+    weights[2:, 10] = 50.0                     # now cheap only at the top: go round by row 0-1
+    res = _astar.plan(blocked, (10, 0), (10, 20), weights=weights)
+    assert res.ok and min(r for r, _ in res.path) <= 1
+    with pytest.raises(ValueError):
+        _astar.plan(blocked, (0, 0), (1, 1), weights=_np.zeros((21, 21)))

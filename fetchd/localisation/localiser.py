@@ -1,0 +1,301 @@
+"""The localiser: odometry and scans in, the corrected pose and the map <- odom correction out.
+
+Why this shape: every consumer of poses (the grid, the planner, perception's
+pose buffer, ``status.pose``) needs one thing, the correction that takes an
+odometry pose into the map frame, and it must be readable from any thread while
+the navigator feeds frames. :class:`Localiser` owns the keyframes and the pose
+graph; :meth:`Localiser.update` is called for every camera frame with the
+odometry pose at the frame's capture, and does work only when the robot has
+moved a keyframe's worth since the last one:
+
+1. predict the new keyframe's map pose by odometry from the last keyframe;
+2. match its scan against the likelihood field of the last ``submap_keyframes``
+   keyframes (map frame); a weak, degenerate or empty scan is not matched and
+   odometry alone carries the pose;
+3. add the keyframe to the pose graph with an odometry edge and, if the match
+   was accepted, a robust match edge; optimise (ISAM2, incremental);
+4. if it is near keyframes far back in the sequence, try a loop closure: the
+   recent submap, as seen from the new keyframe, matched against the old
+   keyframes around there with a wider window and stricter thresholds; an
+   accepted one adds an edge, re-optimises the whole graph and bumps
+   :attr:`Localiser.generation` so the navigator re-renders its grid.
+
+The map frame is the odometry frame at start (the correction starts as the
+identity). With ``enabled = false`` the localiser is a pass-through: the
+correction stays identity and no keyframes are kept, so an A/B comparison with
+odometry only is one config switch.
+
+Thread-safety: updates are serialised by one lock; what other threads read
+(correction, keyframes, generation, stats) is published under a second lock,
+held only to swap references, so :meth:`to_map` never waits for a match.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+
+from .. import settings
+from ..drivers.types import Pose2D
+from .keyframes import Keyframe, union
+from .likelihood import LikelihoodField
+from .matcher import MatchConfig, ScanMatch, match_scan
+from .pose_graph import PoseGraph
+from .se2 import IDENTITY, between, compose, inverse, require_points, require_pose
+from .thinning import thin
+
+#: the first keyframe is pinned where odometry put it (the map frame is odometry's at start)
+PRIOR_SIGMAS = (1e-3, 1e-3, 1e-4)
+#: keyframe timings kept for stats
+TIMING_WINDOW = 2000
+#: the loop closure's query (the recent submap seen from the new keyframe) keeps this many times
+#: a keyframe's points
+LOOP_QUERY_POINTS = 2
+
+
+@dataclass(frozen=True)
+class LocalisationUpdate:
+    """What one :meth:`Localiser.update` did: the corrected pose at the scan's capture, the keyframe
+    added (if any), its scan match (if one was tried), whether a loop closed, and the time it took."""
+
+    pose: Pose2D
+    keyframe: Keyframe | None
+    match: ScanMatch | None
+    loop_closed: bool
+    ms: float
+
+
+class Localiser:
+    """Keyframes, scan matching and a pose graph behind one thread-safe map <- odom correction."""
+
+    def __init__(self, config: Mapping, start_odom: Pose2D, *,
+                 timer: Callable[[], float] = time.perf_counter) -> None:
+        self.settings = settings.section(config, "localisation")
+        #: the odometry pose at start, where the map frame and the odometry frame coincide
+        self.start_odom = require_pose(start_odom, "start_odom")
+        self._timer = timer
+        s = self.settings
+        self._match_cfg = MatchConfig.of(s)
+        self._loop_cfg = MatchConfig.loop(s)
+        self._graph = PoseGraph()
+        self._update_lock = threading.Lock()
+        self._state_lock = threading.Lock()
+        self._keyframes: list[Keyframe] = []        # published: replaced, never mutated
+        self._correction = IDENTITY
+        self._generation = 0
+        self._last_loop_attempt = -math.inf
+        self._counts = {"matches_ok": 0, "matches_partial": 0, "matches_rejected": 0, "unmatched": 0,
+                        "loop_attempts": 0, "loop_closures": 0}
+        self._rejections: dict[str, int] = {}
+        self._ms: deque[float] = deque(maxlen=TIMING_WINDOW)
+
+    # -- what other threads read -------------------------------------------------------
+    @property
+    def enabled(self) -> bool:
+        return bool(self.settings.enabled)
+
+    @property
+    def correction(self) -> Pose2D:
+        """The map <- odom transform: ``to_map(odom) == compose(correction, odom)``."""
+        with self._state_lock:
+            return self._correction
+
+    def to_map(self, odom: Pose2D) -> Pose2D:
+        """An odometry pose in the map frame, by the current correction."""
+        require_pose(odom, "odom")
+        return compose(self.correction, odom)
+
+    @property
+    def keyframes(self) -> list[Keyframe]:
+        """The keyframes at their corrected poses (a new list; keyframes are immutable)."""
+        with self._state_lock:
+            return list(self._keyframes)
+
+    @property
+    def generation(self) -> int:
+        """Bumped whenever an optimisation moved past keyframes (a loop closure): re-render the grid."""
+        with self._state_lock:
+            return self._generation
+
+    def stats(self) -> dict:
+        """Counts of keyframes, matches accepted and rejected (by reason), loop closures, and the time
+        per keyframe (ms: mean, p50, p95, max over the last :data:`TIMING_WINDOW`)."""
+        with self._state_lock:
+            ms = np.array(self._ms) if self._ms else np.zeros(1)
+            return {"enabled": self.enabled, "keyframes": len(self._keyframes), **self._counts,
+                    "rejections": dict(self._rejections), "generation": self._generation,
+                    "ms_per_keyframe": {"mean": float(ms.mean()), "p50": float(np.percentile(ms, 50)),
+                                        "p95": float(np.percentile(ms, 95)), "max": float(ms.max())}}
+
+    # -- the update -------------------------------------------------------------------
+    def update(self, odom: Pose2D, points_local: np.ndarray, stamp: float) -> LocalisationUpdate:
+        """Feed one frame: the odometry pose at its capture and its scan (robot frame, (N, 2), may be
+        empty). Returns the corrected pose; adds a keyframe when the robot has moved enough."""
+        require_pose(odom, "odom")
+        pts = require_points(points_local, "points_local")
+        if not math.isfinite(stamp):
+            raise ValueError(f"stamp must be finite, got {stamp}")
+        start = self._timer()
+        with self._update_lock:
+            if not self.enabled:
+                return LocalisationUpdate(odom, None, None, False, (self._timer() - start) * 1e3)
+            last = self._keyframes[-1] if self._keyframes else None
+            if last is not None and not self._keyframe_due(last, odom):
+                return LocalisationUpdate(self.to_map(odom), None, None, False, (self._timer() - start) * 1e3)
+            keyframe, match, loop = self._add_keyframe(odom, pts, float(stamp))
+            ms = (self._timer() - start) * 1e3
+            with self._state_lock:
+                self._ms.append(ms)
+            return LocalisationUpdate(keyframe.pose, keyframe, match, loop, ms)
+
+    def _keyframe_due(self, last: Keyframe, odom: Pose2D) -> bool:
+        moved = between(last.odom, odom)
+        return (math.hypot(moved.x, moved.y) >= self.settings.keyframe_distance
+                or abs(moved.theta) >= math.radians(self.settings.keyframe_angle_deg))
+
+    def _add_keyframe(self, odom: Pose2D, pts: np.ndarray, stamp: float):
+        s = self.settings
+        scan = thin(pts, s.keyframe_voxel, s.max_scan_points)
+        normal_radius = 3.0 * s.keyframe_voxel
+        key = len(self._keyframes)
+        if key == 0:
+            pose = compose(self.correction, odom)
+            self._graph.add_node(0, pose)
+            self._graph.add_prior(0, pose, PRIOR_SIGMAS)
+            self._graph.optimize()
+            keyframe = Keyframe.make(0, stamp, odom, pose, scan, normal_radius)
+            self._publish([keyframe], keyframe)
+            return keyframe, None, False
+        last = self._keyframes[-1]
+        step = between(last.odom, odom)
+        predicted = compose(last.pose, step)
+        match = self._match_recent(scan, predicted)
+        accepted = match is not None and (match.ok or match.partial) and self._plausible(match, predicted, step)
+        self._graph.add_node(key, match.pose if accepted else predicted)
+        self._graph.add_between(key - 1, key, step, self._odometry_sigmas(step))
+        if accepted:
+            self._graph.add_between(key - 1, key, between(last.pose, match.pose),
+                                    covariance=self._edge_covariance(match), robust=True)
+        estimate = self._graph.optimize()
+        keyframe = Keyframe.make(key, stamp, odom, estimate[key], scan, normal_radius)
+        keyframes = self._moved(self._keyframes, estimate) + [keyframe]
+        loop = self._try_loop_closure(keyframes)
+        if loop is not None:
+            keyframes = loop
+        self._publish(keyframes, keyframes[-1], bump=loop is not None)
+        return keyframes[-1], match, loop is not None
+
+    def _match_recent(self, scan: np.ndarray, predicted: Pose2D) -> ScanMatch | None:
+        """The scan matched against the recent submap, or None (counted) when there is too little to match."""
+        s = self.settings
+        points, normals, planar = union(self._keyframes[-s.submap_keyframes:])
+        if len(scan) < s.min_points or len(points) < s.min_points:
+            self._count("unmatched")
+            return None
+        field = LikelihoodField.from_points(points, s.field_resolution, s.field_sigma, s.field_margin,
+                                            normals, planar)
+        match = match_scan(field, scan, predicted, self._match_cfg)
+        self._count_match(match)
+        return match
+
+    def _try_loop_closure(self, keyframes: list[Keyframe]) -> list[Keyframe] | None:
+        """The keyframes after an accepted loop closure at the newest one, or None."""
+        s = self.settings
+        key = len(keyframes) - 1
+        newest = keyframes[-1]
+        limit = key - max(s.loop_min_separation, s.submap_keyframes)    # old: ids 0..limit
+        if limit < 0 or key - self._last_loop_attempt < max(s.loop_cooldown, 1):
+            return None
+        old_xy = np.array([(k.pose.x, k.pose.y) for k in keyframes[:limit + 1]])
+        dist = np.hypot(old_xy[:, 0] - newest.pose.x, old_xy[:, 1] - newest.pose.y)
+        anchor = int(np.argmin(dist))
+        if dist[anchor] > s.loop_radius:
+            return None
+        near = np.hypot(old_xy[:, 0] - old_xy[anchor, 0], old_xy[:, 1] - old_xy[anchor, 1]) <= s.loop_submap_radius
+        old_points, old_normals, old_planar = union([keyframes[i] for i in np.nonzero(near)[0]])
+        recent, _, _ = union(keyframes[-s.submap_keyframes:], frame=newest.pose)
+        query = thin(recent, s.keyframe_voxel, LOOP_QUERY_POINTS * s.max_scan_points)
+        if len(old_points) < s.min_points or len(query) < s.min_points:
+            return None
+        self._last_loop_attempt = key
+        self._count("loop_attempts")
+        field = LikelihoodField.from_points(old_points, s.field_resolution, s.field_sigma, s.field_margin,
+                                            old_normals, old_planar)
+        match = match_scan(field, query, newest.pose, self._loop_cfg)
+        if not match.ok:
+            return None
+        self._graph.add_between(anchor, key, between(keyframes[anchor].pose, match.pose),
+                                covariance=self._edge_covariance(match), robust=True)
+        estimate = self._graph.optimize(iterations=s.loop_iterations)
+        self._count("loop_closures")
+        return self._moved(keyframes, estimate)
+
+    def _plausible(self, match: ScanMatch, predicted: Pose2D, step: Pose2D) -> bool:
+        """Whether ``match`` lies within ``match_gate`` standard deviations of the odometry prediction
+        (Mahalanobis, odometry edge noise plus the match's edge noise, so a partial match is judged
+        only along what it constrains); counted as a rejection when not. A match that jumps where
+        odometry cannot have erred (turning in place) is wrong, however well it scores."""
+        off = between(predicted, match.pose)
+        cov = np.diag(np.square(self._odometry_sigmas(step))) + self._edge_covariance(match)
+        vec = np.array([off.x, off.y, off.theta])
+        ok = float(vec @ np.linalg.solve(cov, vec)) <= self.settings.match_gate ** 2
+        with self._state_lock:
+            if not ok:
+                self._counts["matches_ok" if match.ok else "matches_partial"] -= 1
+                self._counts["matches_rejected"] += 1
+                self._rejections["gate"] = self._rejections.get("gate", 0) + 1
+        return ok
+
+    # -- noise models ---------------------------------------------------------------------
+    def _odometry_sigmas(self, step: Pose2D) -> tuple[float, float, float]:
+        s = self.settings
+        dist = math.hypot(step.x, step.y)
+        xy = s.odom_sigma_xy + s.odom_sigma_xy_per_m * dist
+        theta = (math.radians(s.odom_sigma_theta_deg) + math.radians(s.odom_sigma_theta_deg_per_m) * dist
+                 + s.odom_sigma_theta_per_rad * abs(step.theta))
+        return xy, xy, theta
+
+    def _edge_covariance(self, match: ScanMatch) -> np.ndarray:
+        """The match's covariance moved into the tangent space at the matched pose (gtsam's frame for
+        a between edge's error), plus the configured floors (a match is never as sure as it says)."""
+        s = self.settings
+        c, sn = math.cos(match.pose.theta), math.sin(match.pose.theta)
+        rot = np.array([[c, sn, 0.0], [-sn, c, 0.0], [0.0, 0.0, 1.0]])   # world -> body
+        cov = rot @ match.covariance @ rot.T
+        cov = 0.5 * (cov + cov.T)
+        floor = np.diag([s.match_sigma_xy ** 2, s.match_sigma_xy ** 2, math.radians(s.match_sigma_theta_deg) ** 2])
+        return cov + floor + np.eye(3) * 1e-12
+
+    # -- bookkeeping ------------------------------------------------------------------------
+    @staticmethod
+    def _moved(keyframes: list[Keyframe], estimate: dict[int, Pose2D]) -> list[Keyframe]:
+        return [k if estimate[k.id] == k.pose else k.moved_to(estimate[k.id]) for k in keyframes]
+
+    def _publish(self, keyframes: list[Keyframe], newest: Keyframe, bump: bool = False) -> None:
+        correction = compose(newest.pose, inverse(newest.odom))
+        with self._state_lock:
+            self._keyframes = keyframes
+            self._correction = correction
+            if bump:
+                self._generation += 1
+
+    def _count(self, name: str) -> None:
+        with self._state_lock:
+            self._counts[name] += 1
+
+    def _count_match(self, match: ScanMatch) -> None:
+        with self._state_lock:
+            if match.ok:
+                self._counts["matches_ok"] += 1
+            elif match.partial:
+                self._counts["matches_partial"] += 1
+            else:
+                self._counts["matches_rejected"] += 1
+                kind = match.reason.split(":")[0].split(" (")[0]
+                self._rejections[kind] = self._rejections.get(kind, 0) + 1

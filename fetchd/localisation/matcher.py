@@ -1,0 +1,291 @@
+"""Scan matching: where does a scan fit best in a likelihood field, and can that be trusted?
+
+Why two stages: the refinement (least squares on the interpolated distance
+field) is accurate to millimetres but only finds the nearest minimum, and the
+odometry prior can be tens of centimetres and several degrees off. So a
+correlative search first scores every pose on a grid over the window (x, y, θ)
+around the prior — coarse to fine: the coarsest level steps ``2**(levels-1)``
+cells over a max-pooled field, each finer level halves the step around the best
+``beam`` candidates of the one above (a beam version of Cartographer's
+branch-and-bound) — and ``scipy.optimize.least_squares`` then polishes the
+winner with a Cauchy loss, so points on things the map has not seen yet do
+not drag it.
+
+Why the checks: a wrong match is worse than none, because the pose graph
+believes it. A match is ``ok`` only if its points score well (mean
+likelihood), most of them are inliers, the best pose is not on the window's
+edge (the true one may lie outside), and it is *constrained*: the information
+matrix ``JᵀJ`` of the refinement, per inlier and with heading scaled by the
+scan's range, has no small eigenvalue. A single straight wall or a corridor
+fixes nothing along itself, and that direction's eigenvalue is ~0; its
+covariance says so too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .. import settings
+from ..drivers.types import Pose2D, wrap_angle
+from .likelihood import LikelihoodField
+from .se2 import require_points, require_pose, transform_points
+
+#: covariance reported for a match that could not be made (no points): effectively unknown
+UNKNOWN_VARIANCE = 1e6
+#: coarsest angular step the search uses, whatever the scan's range (rad)
+MAX_ANGLE_STEP = math.radians(1.0)
+
+
+@dataclass(frozen=True)
+class MatchConfig:
+    """The search window and acceptance thresholds of one kind of match (keyframe or loop closure)."""
+
+    search_xy: float
+    search_theta: float          # rad
+    levels: int
+    beam: int
+    min_points: int
+    min_score: float
+    inlier_distance: float
+    min_inlier_fraction: float
+    min_constraint: float
+
+    def __post_init__(self) -> None:
+        if self.search_xy < 0 or self.search_theta < 0:
+            raise ValueError(f"search window must be >= 0, got xy {self.search_xy}, theta {self.search_theta}")
+        if self.levels < 1 or self.beam < 1 or self.min_points < 3:
+            raise ValueError(f"levels and beam must be >= 1 and min_points >= 3, got "
+                             f"{self.levels}, {self.beam}, {self.min_points}")
+        if self.inlier_distance <= 0:
+            raise ValueError(f"inlier_distance must be > 0, got {self.inlier_distance}")
+
+    @classmethod
+    def of(cls, cfg: Any) -> "MatchConfig":
+        """A keyframe match's config from a :class:`MatchConfig`, or the ``[localisation]`` settings
+        (a whole config, the section, part of it, or settings already built)."""
+        if isinstance(cfg, MatchConfig):
+            return cfg
+        loc = settings.section({} if cfg is None else cfg, "localisation")
+        return cls(loc.search_xy, math.radians(loc.search_theta_deg), loc.search_levels, loc.search_beam,
+                   loc.min_points, loc.min_score, loc.inlier_distance, loc.min_inlier_fraction,
+                   loc.min_constraint)
+
+    @classmethod
+    def loop(cls, cfg: Any) -> "MatchConfig":
+        """A loop closure's config: the wider window and stricter thresholds of the ``loop_`` keys."""
+        loc = settings.section(cfg, "localisation")
+        return cls(loc.loop_search_xy, math.radians(loc.loop_search_theta_deg), loc.loop_search_levels,
+                   loc.search_beam, loc.min_points, loc.loop_min_score, loc.inlier_distance,
+                   loc.loop_min_inlier_fraction, loc.min_constraint)
+
+
+@dataclass(frozen=True)
+class ScanMatch:
+    """The result of :func:`match_scan`: the best pose, how good it is, and whether to trust it.
+
+    ``covariance`` is over (x, y, θ) of ``pose`` in the field's frame, with every direction
+    the scan does not constrain (information below ``min_constraint``) set to "unknown"
+    (a variance of metres² and radians²); ``reason`` says why ``ok`` is False (empty when ok).
+    """
+
+    pose: Pose2D
+    score: float
+    inlier_fraction: float
+    ok: bool
+    covariance: np.ndarray
+    reason: str = ""
+    #: every check passed but the degeneracy one: the pose is good along the directions the scan
+    #: constrains, and ``covariance`` is huge along the others (a wall fixes nothing along itself),
+    #: so a pose graph may still use it as a partial constraint
+    partial: bool = False
+
+
+def match_scan(field: LikelihoodField, points_local: np.ndarray, prior: Pose2D, cfg: Any) -> ScanMatch:
+    """Match a scan (points in the robot frame) against ``field`` around ``prior`` (the robot's pose
+    in the field's frame as predicted, e.g. by odometry)."""
+    mc = MatchConfig.of(cfg)
+    require_pose(prior, "prior")
+    pts = require_points(points_local, "points_local")
+    if len(pts) < mc.min_points:
+        return ScanMatch(prior, 0.0, 0.0, False, np.eye(3) * UNKNOWN_VARIANCE,
+                         f"too few points: {len(pts)} < min_points {mc.min_points}")
+    searched, angle_step = _search(field, pts, prior, mc)
+    pose = _refine(field, pts, searched, mc)
+    world = transform_points(pose, pts)
+    nearest, _, _ = field.closest(world)
+    score = float(field.likelihood_at(world).mean())
+    inliers = float(np.mean(np.hypot(*(world - nearest).T) < mc.inlier_distance))
+    cov, weakest, direction = _information(field, pts, pose, mc)
+    reason = ""
+    if score < mc.min_score:
+        reason = f"weak: score {score:.2f} < min_score {mc.min_score}"
+    elif inliers < mc.min_inlier_fraction:
+        reason = f"few inliers: {inliers:.2f} < min_inlier_fraction {mc.min_inlier_fraction}"
+    elif _at_edge(pose, prior, mc, field.resolution, angle_step):
+        reason = "at the edge of the search window (the best pose may lie outside it)"
+    elif weakest < mc.min_constraint:
+        reason = (f"degenerate: information {weakest:.3f} per inlier < min_constraint {mc.min_constraint} "
+                  f"along (x {direction[0]:+.2f}, y {direction[1]:+.2f}, theta {direction[2]:+.2f})")
+        return ScanMatch(pose, score, inliers, False, cov, reason, partial=True)
+    return ScanMatch(pose, score, inliers, not reason, cov, reason)
+
+
+# -- the correlative search ---------------------------------------------------------------
+def _search(field: LikelihoodField, pts: np.ndarray, prior: Pose2D, mc: MatchConfig) -> tuple[Pose2D, float]:
+    """The best grid pose, coarse to fine, and the finest angular step (rad).
+
+    Candidates are integers ``(a, i, j)``: heading ``prior.theta + a·dθ``, position
+    ``prior + (i, j)·resolution``, so every level's step is a whole number of cells.
+    """
+    res = field.resolution
+    reach = float(np.percentile(np.hypot(pts[:, 0], pts[:, 1]), 90))
+    dth = min(res / max(reach, res), MAX_ANGLE_STEP)
+    max_a = int(math.floor(mc.search_theta / dth + 1e-9))
+    max_i = int(math.floor(mc.search_xy / res + 1e-9))
+    top = mc.levels - 1
+    step = 2 ** top
+    a = _axis(max_a, step)
+    i = _axis(max_i, step)
+    cand = np.stack(np.meshgrid(a, i, i, indexing="ij"), axis=-1).reshape(-1, 3)
+    for level in range(top, -1, -1):
+        scores = _evaluate(field, field.pooled(level), pts, prior, dth, cand)
+        if level == 0:
+            best = cand[int(np.argmax(scores))]
+            break
+        keep = cand[np.argsort(-scores, kind="stable")[:mc.beam]]
+        half = 2 ** (level - 1)
+        moves = np.stack(np.meshgrid(*[np.array([-half, 0, half])] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+        cand = np.unique((keep[:, None, :] + moves[None, :, :]).reshape(-1, 3), axis=0)
+        inside = (np.abs(cand[:, 0]) <= max_a) & (np.abs(cand[:, 1]) <= max_i) & (np.abs(cand[:, 2]) <= max_i)
+        cand = cand[inside]
+    pose = Pose2D(prior.x + best[1] * res, prior.y + best[2] * res, wrap_angle(prior.theta + best[0] * dth))
+    return pose, dth
+
+
+def _axis(limit: int, step: int) -> np.ndarray:
+    """Multiples of ``step`` covering [-limit, limit], plus the limits themselves."""
+    n = limit // step
+    values = set(range(-n * step, n * step + 1, step)) | {-limit, limit}
+    return np.array(sorted(values), dtype=np.int64)
+
+
+def _evaluate(field: LikelihoodField, raster: np.ndarray, pts: np.ndarray, prior: Pose2D, dth: float,
+              cand: np.ndarray) -> np.ndarray:
+    """Mean raster value of the scan at each candidate (nearest cell), all candidates at once."""
+    x0, y0 = field.origin
+    res = field.resolution
+    th = prior.theta + cand[:, 0] * dth
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    px, py = pts[None, :, 0], pts[None, :, 1]
+    cols = np.floor((c * px - s * py + (prior.x - x0)) / res).astype(np.int64) + cand[:, 1:2]
+    rows = np.floor((s * px + c * py + (prior.y - y0)) / res).astype(np.int64) + cand[:, 2:3]
+    return field.lookup(raster, cols, rows).mean(axis=1)
+
+
+# -- refinement and its information ---------------------------------------------------------
+#: weight of the along-the-line residual for a map point on a line (a wall fixes nothing along itself;
+#: a little keeps the step bounded without inventing information the degeneracy test would count)
+TANGENT_WEIGHT_ON_LINE = 0.05
+
+
+def _residuals(field: LikelihoodField, pts: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Residuals (2N,) of the scan at pose ``x`` = (x, y, θ) and their Jacobian (2N, 3).
+
+    Per point ``q`` with nearest map point ``m``, normal ``n`` and tangent ``t``: ``n·(q - m)``
+    (point to line) and ``τ t·(q - m)``, ``τ`` small when ``m`` lies on a line, 1 at corners and
+    lone points (point to point). ``m``, ``n`` are held fixed within a cell, as ICP holds its pairs.
+    """
+    c, s = math.cos(x[2]), math.sin(x[2])
+    world = np.empty_like(pts)
+    world[:, 0] = c * pts[:, 0] - s * pts[:, 1] + x[0]
+    world[:, 1] = s * pts[:, 0] + c * pts[:, 1] + x[1]
+    m, n, planar = field.closest(world)
+    nx, ny = n[:, 0], n[:, 1]                      # tangent: (-ny, nx)
+    tau = np.where(planar, TANGENT_WEIGHT_ON_LINE, 1.0)
+    dx, dy = world[:, 0] - m[:, 0], world[:, 1] - m[:, 1]
+    rx, ry = -s * pts[:, 0] - c * pts[:, 1], c * pts[:, 0] - s * pts[:, 1]     # dq/dθ
+    r_n = nx * dx + ny * dy
+    r_t = tau * (nx * dy - ny * dx)
+    j_n = np.column_stack([nx, ny, nx * rx + ny * ry])
+    j_t = np.column_stack([-ny * tau, nx * tau, tau * (nx * ry - ny * rx)])
+    return np.concatenate([r_n, r_t]), np.concatenate([j_n, j_t]), planar
+
+
+def _refine(field: LikelihoodField, pts: np.ndarray, start: Pose2D, mc: MatchConfig) -> Pose2D:
+    """``start`` polished by least squares, point to line against the field's nearest map points
+    (Cauchy loss, so points on things the map has not seen yet do not drag it).
+
+    The search's pose is kept when the refinement ends worse or strays past a few cells
+    (it then slid into another minimum than the one the search found).
+    """
+    x0 = np.array([start.x, start.y, start.theta])
+    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def both(x: np.ndarray):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = _residuals(field, pts, x)[:2]
+        return cache[key]
+
+    reach = max(float(np.sqrt(np.mean(np.sum(pts * pts, axis=1)))), field.resolution)
+    result = least_squares(lambda x: both(x)[0], x0, jac=lambda x: both(x)[1], loss="cauchy",
+                           f_scale=mc.inlier_distance / 2, x_scale=np.array([1.0, 1.0, 1.0 / reach]),
+                           max_nfev=MAX_EVALUATIONS, method="trf", xtol=1e-4, ftol=1e-3)
+    x = result.x
+    strayed = math.hypot(x[0] - x0[0], x[1] - x0[1]) > 3 * field.resolution
+    refined = Pose2D(float(x[0]), float(x[1]), wrap_angle(float(x[2])))
+    if strayed or field.score(transform_points(refined, pts)) < field.score(transform_points(start, pts)) - 0.02:
+        return start
+    return refined
+
+
+#: the information (per inlier, normalised) a direction below min_constraint is given when the
+#: covariance is inverted from it: a variance of about residual variance / RIDGE / inliers, huge but finite
+RIDGE = 1e-6
+#: residual evaluations the refinement may spend (it converges in a handful from the search's pose)
+MAX_EVALUATIONS = 8
+
+
+def _information(field: LikelihoodField, pts: np.ndarray, pose: Pose2D, mc: MatchConfig):
+    """Covariance (3, 3) of ``pose``, the weakest normalised information eigenvalue, and its direction.
+
+    The information is ``Σ wᵢ JᵢᵀJᵢ`` with the Cauchy weights of the refinement, over the
+    point-to-line rows and the point-to-point rows of points whose map point is not on a line (the
+    small along-a-line rows only steady the refinement: counting them would invent information along
+    a wall); the residual variance scales its inverse. Normalised: divided by the inliers' weight (the normal rows'),
+    heading scaled by the points' RMS range, so the figure reads "fraction of a point's worth of
+    constraint" (0.5 each way for a clean corner, ~0 along a lone wall).
+    """
+    res, jac, planar = _residuals(field, pts, np.array([pose.x, pose.y, pose.theta]))
+    scale = mc.inlier_distance / 2
+    w = 1.0 / (1.0 + (res / scale) ** 2)
+    w[len(pts):] *= ~planar
+    info = (jac * w[:, None]).T @ jac
+    n = len(pts)
+    weight = float(w[:n].sum())
+    dof = max(weight - 3.0, 1.0)
+    variance = max(float(np.sum(w * res * res)) / dof, (field.resolution / 20.0) ** 2)
+    reach = max(float(np.sqrt(np.average(np.sum(pts * pts, axis=1), weights=w[:n] + 1e-12))),
+                field.resolution)
+    norm = np.diag([1.0, 1.0, 1.0 / reach])
+    weight = max(weight, 1e-9)
+    vals, vecs = np.linalg.eigh(norm @ info @ norm / weight)
+    # invert in the normalised frame, a direction below min_constraint counted as unconstrained
+    kept = np.where(vals >= mc.min_constraint, np.maximum(vals, RIDGE), RIDGE)
+    cov_n = (vecs / kept) @ vecs.T * (variance / weight)
+    cov = norm @ cov_n @ norm
+    return 0.5 * (cov + cov.T), float(vals[0]), vecs[:, 0]
+
+
+def _at_edge(pose: Pose2D, prior: Pose2D, mc: MatchConfig, res: float, dth: float) -> bool:
+    dx, dy = abs(pose.x - prior.x), abs(pose.y - prior.y)
+    dt = abs(wrap_angle(pose.theta - prior.theta))
+    xy_edge = mc.search_xy > 2 * res and max(dx, dy) > mc.search_xy - res
+    th_edge = mc.search_theta > 2 * dth and dt > mc.search_theta - dth
+    return xy_edge or th_edge
