@@ -38,6 +38,7 @@ EVENT_KINDS: tuple[str, ...] = (
     "detection",    # PerceptionWorker: an object, tag or face seen (with its position)
     "navigation",   # Navigator: a job started, progressed, reached or failed
     "manipulation", # Manipulator: a grasp/pick/place/release/arm_pose started, progressed or ended
+    "mission",      # MissionRunner: a fetch mission's phase changed, a recovery, or a job queued/ended
     "overflow",     # RpcServer: this client missed N events (sent whatever it subscribed to)
 )
 

@@ -326,7 +326,7 @@ def _events(args: argparse.Namespace, ctl: Ctl) -> int:
 # ---------------------------------------------------------------- main
 
 #: fetchd's own subcommand modules beyond the core (imported, so no reinstall is needed)
-BUILTIN_EXTENSIONS = ("fetchd.cli.nav_cmd", "fetchd.cli.manip_cmd", "fetchd.cli.faces_cmd")
+BUILTIN_EXTENSIONS = ("fetchd.cli.nav_cmd", "fetchd.cli.manip_cmd", "fetchd.cli.mission_cmd", "fetchd.cli.faces_cmd")
 
 
 #: built-in commands that must not wait for plug-in discovery (an entry-point scan of every

@@ -200,7 +200,7 @@ def _place(args: argparse.Namespace, ctl: Ctl) -> int:
     return _run(ctl, "place", coords, args.wait)
 
 
-@subcommand("release", "open the gripper where the arm is", _wait_args)
+@subcommand("release", "let go of a held-out object (mission hand-over), else open the gripper", _wait_args)
 def _release(args: argparse.Namespace, ctl: Ctl) -> int:
     return _run(ctl, "release", {}, args.wait)
 

@@ -94,7 +94,7 @@ def _set_home(args: argparse.Namespace, ctl: Ctl) -> int:
     return EXIT_OK
 
 
-@subcommand("cancel", "cancel the navigation job")
+@subcommand("cancel", "cancel the fetch mission (and its queue) if one runs, else the navigation job")
 def _cancel(args: argparse.Namespace, ctl: Ctl) -> int:
     ctl.emit(ctl.call("cancel"), lambda r: "cancelled")
     return EXIT_OK

@@ -30,10 +30,13 @@ from ..perception.pose_buffer import PoseBuffer
 from ..perception.worker import PerceptionWorker
 from .methods import MethodTable, robot_methods
 from .manip_methods import register_manipulation
+from .mission_methods import register_mission
+from .mission_setup import make_mission
 from .nav_methods import register_navigation
 from .perception_setup import make_perception
 from ..navigation import astar
 from ..manipulation.manipulator import Manipulator
+from ..mission.runner import MissionRunner
 from ..navigation.navigator import Navigator
 from .estop_server import EstopServer
 from .instance import InstanceLock, estop_socket_path, lock_path
@@ -64,6 +67,7 @@ class Daemon:
         self.perception: PerceptionWorker | None = None
         self.navigator: Navigator | None = None
         self.manipulator: Manipulator | None = None
+        self.mission: MissionRunner | None = None
         self.poses: PoseBuffer | None = None
         self.robot: Robot | None = None
         self.server: RpcServer | None = None
@@ -123,6 +127,11 @@ class Daemon:
         self.robot.stop_hooks.append(self.manipulator.cancel)
         self.robot.status_extras["manipulation"] = self.manipulator.status
         register_manipulation(self.methods, self.manipulator, self._detector_names, self.perception)
+        self.mission = make_mission(self.config, self.robot, self.navigator, self.manipulator, self.perception,
+                                    self.events, self._detector_names)
+        self.mission.start()
+        self.robot.status_extras["mission"] = self.mission.status
+        register_mission(self.methods, self.mission, self.navigator, self.manipulator)
         for name, func in self.drivers.rpc_methods().items():
             # a driver's own methods (sim truth, fault injection) reach past the safety layer's
             # view of the world: admin only
@@ -197,6 +206,8 @@ class Daemon:
 
         self.notifier.stopping()
         self._stats_stop.set()
+        if self.mission is not None:
+            self.mission.stop(left(0.1))   # no new effects; a running job stays unfinished in the journal
         if self.robot is not None:
             self.robot.shutdown()       # zero command and loop stopped before anything slow
         if self.navigator is not None:

@@ -276,6 +276,11 @@ class Manipulator(GraspPhases, PlacePhases):
         job.attempts.append(Attempt(job.attempt, yaw, result, reason, plan,
                                     None if job.verdict is None else job.verdict.to_dict()))
 
+    def jobs_started(self) -> int:
+        """How many jobs have started so far: the next one's id is this plus one."""
+        with self._lock:
+            return self._jobs
+
     def status(self) -> dict:
         job = self._job
         return {"job": None if job is None else job.to_dict(), "holding": self.holding,

@@ -1,0 +1,60 @@
+"""Building the mission runner when the daemon starts: its vocabulary, voice and ears.
+
+What the robot can be asked for is read when a request comes, not at start-up:
+the detector's graspable classes, the people in the face sets *now* (an
+enrolment takes effect in a running daemon), and the tag bins. Spoken replies
+go through espeak-ng where it exists (``speech.replies``), else to the log only;
+listening needs the ``speech`` extra, and without it ``listen`` says so while
+``fetch`` and ``command`` work.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from ..mission.runner import MissionRunner
+
+log = logging.getLogger(__name__)
+
+
+def make_mission(config: Mapping[str, Any], robot, navigator, manipulator, perception, events,
+                 detector_names: Callable[[], tuple[str, ...]]) -> MissionRunner:
+    from ..mission.vocabulary import Vocabulary
+
+    def vocabulary():
+        faces = getattr(perception, "faces", None)
+        people = tuple(faces.known.people) if faces is not None else ()
+        names = detector_names() or None
+        return Vocabulary.from_config(config, face_names=people, class_names=names)
+
+    return MissionRunner(config, robot, navigator, manipulator, perception, events,
+                         Path(config["daemon"]["state_dir"]), vocabulary, _voice(config), _ears(config))
+
+
+def _voice(config: Mapping[str, Any]) -> Callable[[str], None]:
+    try:
+        from ..speech.replies import Speaker
+        speaker = Speaker.from_config(config)
+    except Exception as exc:            # no espeak-ng, a bad tts_command: replies go to the log
+        log.info("spoken replies are off: %s", exc)
+        speaker = None
+
+    def say(text: str) -> None:
+        log.info("mission says: %s", text)
+        if speaker is not None:
+            speaker.say(text)
+    return say
+
+
+def _ears(config: Mapping[str, Any]):
+    try:
+        import pocketsphinx  # noqa: F401  (the default backend's package)
+    except ImportError:
+        if config["speech"]["backend"] == "pocketsphinx":
+            log.info("listening is off: pocketsphinx is not installed (the 'speech' extra); "
+                     "fetch and command still work")
+            return None
+    from ..mission.listening import Listener
+    return Listener(config)
