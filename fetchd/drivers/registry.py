@@ -220,6 +220,25 @@ class DriverSet:
             desc = provider.description(desc)
         return desc
 
+    def wire_camera_pose(self) -> None:
+        """Give a camera that cannot know where it looks (a RealSense on a pan/tilt head) the head's
+        measured angles: each frame's ``camera_pose`` is then the head chain at those angles.
+
+        A simulated camera knows its own pose and has no ``set_pose_source``. The angles are
+        the head's latest reading when the frame arrives — tens of milliseconds after capture,
+        a fraction of a degree at the head's speeds.
+        """
+        camera, head = self.devices.get("camera"), self.devices.get("head")
+        if camera is None or head is None or not hasattr(camera, "set_pose_source"):
+            return
+        from ..description import camera_in_base
+        chain = self.description.head
+
+        def pose_at(_stamp: float):
+            state = head.state()
+            return camera_in_base(chain, state.pan, state.tilt)
+        camera.set_pose_source(pose_at)
+
     def open(self) -> None:
         """Open every device; on any failure close the ones already open and re-raise."""
         opened: list[Device] = []
@@ -231,6 +250,7 @@ class DriverSet:
             for device in reversed(opened):
                 device.close()
             raise
+        self.wire_camera_pose()
 
     def stop_all(self) -> list[str]:
         """Stop every device; one failing stop must not prevent the others. Returns the failures."""
