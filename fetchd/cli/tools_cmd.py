@@ -25,7 +25,7 @@ def _model_args(p: argparse.ArgumentParser) -> None:
     e = sub.add_parser("export", help="convert Ultralytics weights (.pt) to ONNX (needs the 'export' extra)")
     e.add_argument("--weights", required=True, help="e.g. yolov8n.pt")
     e.add_argument("--imgsz", type=int, default=640, help="network input size (default 640)")
-    e.add_argument("--out", help="output .onnx path (default: beside the weights)")
+    e.add_argument("--out", help="output .onnx path (default: the model directory, $FETCHD_MODEL_DIR or ~/.local/share/fetchd/models, where `fetchd demo` finds it)")
     c = sub.add_parser("check", help="print a model's input size and classes, time a test inference")
     c.add_argument("path")
     c.add_argument("--threads", type=int, default=2)

@@ -68,6 +68,7 @@ class LikelihoodField:
         self.sigma = float(sigma)
         self.likelihood = np.exp(self.distance * self.distance * np.float32(-0.5 / (sigma * sigma)))
         self._pooled: dict[int, np.ndarray] = {0: self.likelihood}
+        self._padded: dict[tuple[int, int], np.ndarray] = {}
 
     @classmethod
     def from_points(cls, points_world: np.ndarray, resolution: float = 0.05, sigma: float = 0.1,
@@ -149,6 +150,14 @@ class LikelihoodField:
             size = 2 ** level + 1
             self._pooled[level] = cv2.dilate(self.likelihood, np.ones((size, size), np.uint8))
         return self._pooled[level]
+
+    def padded(self, level: int, pad: int) -> np.ndarray:
+        """:meth:`pooled` with ``2 * pad`` zero cells added on every side (cached), for lookups
+        that shift by up to ``pad`` cells from a position clamped to ``pad`` cells outside the raster."""
+        key = (level, pad)
+        if key not in self._padded:
+            self._padded[key] = np.pad(self.pooled(level), 2 * pad)
+        return self._padded[key]
 
     def lookup(self, raster: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """``raster[rows, cols]`` for integer cell indices, clamped to the border (where the field is ~0)."""

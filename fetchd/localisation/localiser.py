@@ -10,8 +10,12 @@ moved a keyframe's worth since the last one:
 
 1. predict the new keyframe's map pose by odometry from the last keyframe;
 2. match its scan against the likelihood field of the last ``submap_keyframes``
-   keyframes (map frame); a weak, degenerate or empty scan is not matched and
-   odometry alone carries the pose;
+   keyframes (map frame); a weak or empty scan is not matched and odometry
+   alone carries the pose; a degenerate one (a lone wall) is used only along
+   what it constrains (its covariance is "unknown" along the wall); a match
+   further from the prediction than ``match_gate`` standard deviations is
+   refused (a jump while turning in place is a wrong match, however well it
+   scores);
 3. add the keyframe to the pose graph with an odometry edge and, if the match
    was accepted, a robust match edge; optimise (ISAM2, incremental);
 4. if it is near keyframes far back in the sequence, try a loop closure: the
@@ -52,11 +56,11 @@ from .thinning import thin
 
 #: the first keyframe is pinned where odometry put it (the map frame is odometry's at start)
 PRIOR_SIGMAS = (1e-3, 1e-3, 1e-4)
+#: points of a loop closure's query (the recent submap seen from the new keyframe, thinned to squares
+#: of twice keyframe_voxel): enough to place it, few enough to keep the wide search cheap
+LOOP_QUERY_POINTS = 250
 #: keyframe timings kept for stats
 TIMING_WINDOW = 2000
-#: the loop closure's query (the recent submap seen from the new keyframe) keeps this many times
-#: a keyframe's points
-LOOP_QUERY_POINTS = 2
 
 
 @dataclass(frozen=True)
@@ -107,9 +111,11 @@ class Localiser:
             return self._correction
 
     def to_map(self, odom: Pose2D) -> Pose2D:
-        """An odometry pose in the map frame, by the current correction."""
+        """An odometry pose in the map frame, by the current correction (``odom`` itself while the
+        correction is the identity: odometry-only mode, or before any correction)."""
         require_pose(odom, "odom")
-        return compose(self.correction, odom)
+        correction = self.correction
+        return odom if correction == IDENTITY else compose(correction, odom)
 
     @property
     def keyframes(self) -> list[Keyframe]:
@@ -165,7 +171,7 @@ class Localiser:
         normal_radius = 3.0 * s.keyframe_voxel
         key = len(self._keyframes)
         if key == 0:
-            pose = compose(self.correction, odom)
+            pose = self.to_map(odom)
             self._graph.add_node(0, pose)
             self._graph.add_prior(0, pose, PRIOR_SIGMAS)
             self._graph.optimize()
@@ -220,7 +226,7 @@ class Localiser:
         near = np.hypot(old_xy[:, 0] - old_xy[anchor, 0], old_xy[:, 1] - old_xy[anchor, 1]) <= s.loop_submap_radius
         old_points, old_normals, old_planar = union([keyframes[i] for i in np.nonzero(near)[0]])
         recent, _, _ = union(keyframes[-s.submap_keyframes:], frame=newest.pose)
-        query = thin(recent, s.keyframe_voxel, LOOP_QUERY_POINTS * s.max_scan_points)
+        query = thin(recent, 2.0 * s.keyframe_voxel, LOOP_QUERY_POINTS)
         if len(old_points) < s.min_points or len(query) < s.min_points:
             return None
         self._last_loop_attempt = key

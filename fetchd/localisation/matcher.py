@@ -1,15 +1,15 @@
 """Scan matching: where does a scan fit best in a likelihood field, and can that be trusted?
 
-Why two stages: the refinement (least squares on the interpolated distance
-field) is accurate to millimetres but only finds the nearest minimum, and the
-odometry prior can be tens of centimetres and several degrees off. So a
-correlative search first scores every pose on a grid over the window (x, y, θ)
-around the prior — coarse to fine: the coarsest level steps ``2**(levels-1)``
-cells over a max-pooled field, each finer level halves the step around the best
-``beam`` candidates of the one above (a beam version of Cartographer's
-branch-and-bound) — and ``scipy.optimize.least_squares`` then polishes the
-winner with a Cauchy loss, so points on things the map has not seen yet do
-not drag it.
+Why two stages: the refinement (least squares, point to line against the
+field's nearest map points) is accurate to millimetres but only finds the
+nearest minimum, and the odometry prior can be tens of centimetres and several
+degrees off. So a correlative search first scores every pose on a grid over the
+window (x, y, θ) around the prior — coarse to fine: the coarsest level steps
+``2**(levels-1)`` cells over a max-pooled field, each finer level halves the
+step around the best ``beam`` candidates of the one above (a beam version of
+Cartographer's branch-and-bound) — and ``scipy.optimize.least_squares`` then
+polishes the winner, reweighted by a Cauchy loss so points on things the map
+has not seen yet do not drag it.
 
 Why the checks: a wrong match is worse than none, because the pose graph
 believes it. A match is ``ok`` only if its points score well (mean
@@ -17,10 +17,11 @@ likelihood), most of them are inliers, the best pose is not on the window's
 edge (the true one may lie outside), and it is *constrained*: the information
 matrix ``JᵀJ`` of the refinement, per inlier and with heading scaled by the
 scan's range, has no small eigenvalue. A single straight wall or a corridor
-fixes nothing along itself, and that direction's eigenvalue is ~0; its
-covariance says so too.
+fixes nothing along itself, and that direction's eigenvalue is ~0. Such a match
+is ``partial``: its covariance is "unknown" along the weak direction and
+honest across it, so a pose graph can still use what it does fix (the distance
+to the wall, the heading).
 """
-
 from __future__ import annotations
 
 import math
@@ -126,12 +127,12 @@ def match_scan(field: LikelihoodField, points_local: np.ndarray, prior: Pose2D, 
         reason = f"weak: score {score:.2f} < min_score {mc.min_score}"
     elif inliers < mc.min_inlier_fraction:
         reason = f"few inliers: {inliers:.2f} < min_inlier_fraction {mc.min_inlier_fraction}"
-    elif _at_edge(pose, prior, mc, field.resolution, angle_step):
-        reason = "at the edge of the search window (the best pose may lie outside it)"
     elif weakest < mc.min_constraint:
         reason = (f"degenerate: information {weakest:.3f} per inlier < min_constraint {mc.min_constraint} "
                   f"along (x {direction[0]:+.2f}, y {direction[1]:+.2f}, theta {direction[2]:+.2f})")
         return ScanMatch(pose, score, inliers, False, cov, reason, partial=True)
+    elif _at_edge(pose, prior, mc, field.resolution, angle_step):
+        reason = "at the edge of the search window (the best pose may lie outside it)"
     return ScanMatch(pose, score, inliers, not reason, cov, reason)
 
 
@@ -153,18 +154,28 @@ def _search(field: LikelihoodField, pts: np.ndarray, prior: Pose2D, mc: MatchCon
     i = _axis(max_i, step)
     cand = np.stack(np.meshgrid(a, i, i, indexing="ij"), axis=-1).reshape(-1, 3)
     for level in range(top, -1, -1):
-        scores = _evaluate(field, field.pooled(level), pts, prior, dth, cand)
+        scores = _evaluate(field, level, max_i, pts, prior, dth, cand)
         if level == 0:
             best = cand[int(np.argmax(scores))]
             break
         keep = cand[np.argsort(-scores, kind="stable")[:mc.beam]]
         half = 2 ** (level - 1)
         moves = np.stack(np.meshgrid(*[np.array([-half, 0, half])] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
-        cand = np.unique((keep[:, None, :] + moves[None, :, :]).reshape(-1, 3), axis=0)
+        cand = _distinct((keep[:, None, :] + moves[None, :, :]).reshape(-1, 3))
         inside = (np.abs(cand[:, 0]) <= max_a) & (np.abs(cand[:, 1]) <= max_i) & (np.abs(cand[:, 2]) <= max_i)
         cand = cand[inside]
     pose = Pose2D(prior.x + best[1] * res, prior.y + best[2] * res, wrap_angle(prior.theta + best[0] * dth))
     return pose, dth
+
+
+def _distinct(cand: np.ndarray) -> np.ndarray:
+    """The distinct rows of integer candidates (packed into one int64 key each: cheaper than
+    ``np.unique(axis=0)``)."""
+    lo = cand.min(axis=0)
+    span = cand.max(axis=0) - lo + 1
+    key = ((cand[:, 0] - lo[0]) * span[1] + (cand[:, 1] - lo[1])) * span[2] + (cand[:, 2] - lo[2])
+    _, first = np.unique(key, return_index=True)
+    return cand[first]
 
 
 def _axis(limit: int, step: int) -> np.ndarray:
@@ -174,17 +185,30 @@ def _axis(limit: int, step: int) -> np.ndarray:
     return np.array(sorted(values), dtype=np.int64)
 
 
-def _evaluate(field: LikelihoodField, raster: np.ndarray, pts: np.ndarray, prior: Pose2D, dth: float,
+def _evaluate(field: LikelihoodField, level: int, pad: int, pts: np.ndarray, prior: Pose2D, dth: float,
               cand: np.ndarray) -> np.ndarray:
-    """Mean raster value of the scan at each candidate (nearest cell), all candidates at once."""
+    """Mean pooled likelihood of the scan at each candidate (nearest cell), all at once.
+
+    The scan is rotated once per distinct heading; each candidate then only shifts those cell
+    indices by its whole-cell offset (``|offset| <= pad``) in a zero-padded raster, so a point
+    off the map scores 0 without a bounds check per candidate.
+    """
+    raster = field.padded(level, pad)
+    wp = raster.shape[1]
+    h, w = field.shape
     x0, y0 = field.origin
     res = field.resolution
-    th = prior.theta + cand[:, 0] * dth
+    angles, inverse = np.unique(cand[:, 0], return_inverse=True)
+    th = prior.theta + angles * dth
     c, s = np.cos(th)[:, None], np.sin(th)[:, None]
     px, py = pts[None, :, 0], pts[None, :, 1]
-    cols = np.floor((c * px - s * py + (prior.x - x0)) / res).astype(np.int64) + cand[:, 1:2]
-    rows = np.floor((s * px + c * py + (prior.y - y0)) / res).astype(np.int64) + cand[:, 2:3]
-    return field.lookup(raster, cols, rows).mean(axis=1)
+    cols = np.floor((c * px - s * py + (prior.x - x0)) / res).astype(np.int64)
+    rows = np.floor((s * px + c * py + (prior.y - y0)) / res).astype(np.int64)
+    np.clip(cols, -pad, w + pad - 1, out=cols)
+    np.clip(rows, -pad, h + pad - 1, out=rows)
+    base = (rows + 2 * pad) * wp + (cols + 2 * pad)                   # (angles, N)
+    shift = cand[:, 2] * wp + cand[:, 1]                               # (M,)
+    return raster.ravel()[base[inverse.reshape(-1)] + shift[:, None]].mean(axis=1)
 
 
 # -- refinement and its information ---------------------------------------------------------
@@ -217,11 +241,14 @@ def _residuals(field: LikelihoodField, pts: np.ndarray, x: np.ndarray) -> tuple[
 
 
 def _refine(field: LikelihoodField, pts: np.ndarray, start: Pose2D, mc: MatchConfig) -> Pose2D:
-    """``start`` polished by least squares, point to line against the field's nearest map points
-    (Cauchy loss, so points on things the map has not seen yet do not drag it).
+    """``start`` polished by least squares, point to line against the field's nearest map points.
 
-    The search's pose is kept when the refinement ends worse or strays past a few cells
-    (it then slid into another minimum than the one the search found).
+    Robust by reweighting: each round fixes Cauchy weights from the residuals where it starts
+    (so points on things the map has not seen yet do not drag the pose) and solves the weighted
+    problem with ``least_squares``' Levenberg-Marquardt (MINPACK) — measured 3x cheaper here
+    than its trust-region method with a robust loss, for the same pose. The search's pose is
+    kept when the refinement ends worse or strays past a few cells (it then slid into another
+    minimum than the one the search found).
     """
     x0 = np.array([start.x, start.y, start.theta])
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
@@ -233,11 +260,13 @@ def _refine(field: LikelihoodField, pts: np.ndarray, start: Pose2D, mc: MatchCon
             cache[key] = _residuals(field, pts, x)[:2]
         return cache[key]
 
-    reach = max(float(np.sqrt(np.mean(np.sum(pts * pts, axis=1)))), field.resolution)
-    result = least_squares(lambda x: both(x)[0], x0, jac=lambda x: both(x)[1], loss="cauchy",
-                           f_scale=mc.inlier_distance / 2, x_scale=np.array([1.0, 1.0, 1.0 / reach]),
-                           max_nfev=MAX_EVALUATIONS, method="trf", xtol=1e-4, ftol=1e-3)
-    x = result.x
+    scale = mc.inlier_distance / 2
+    x = x0
+    for _ in range(REWEIGHTS):
+        sw = 1.0 / np.sqrt(1.0 + (both(x)[0] / scale) ** 2)
+        result = least_squares(lambda v: both(v)[0] * sw, x, jac=lambda v: both(v)[1] * sw[:, None],
+                               method="lm", max_nfev=MAX_EVALUATIONS, xtol=1e-4, ftol=1e-3)
+        x = result.x
     strayed = math.hypot(x[0] - x0[0], x[1] - x0[1]) > 3 * field.resolution
     refined = Pose2D(float(x[0]), float(x[1]), wrap_angle(float(x[2])))
     if strayed or field.score(transform_points(refined, pts)) < field.score(transform_points(start, pts)) - 0.02:
@@ -245,11 +274,12 @@ def _refine(field: LikelihoodField, pts: np.ndarray, start: Pose2D, mc: MatchCon
     return refined
 
 
-#: the information (per inlier, normalised) a direction below min_constraint is given when the
-#: covariance is inverted from it: a variance of about residual variance / RIDGE / inliers, huge but finite
-RIDGE = 1e-6
+#: weighted solves of the refinement (the Cauchy weights are refreshed before each)
+REWEIGHTS = 2
+#: the variance (m², or rad² times the scan's range²) of a direction below min_constraint: unknown
+UNCONSTRAINED_VARIANCE = 1.0
 #: residual evaluations the refinement may spend (it converges in a handful from the search's pose)
-MAX_EVALUATIONS = 8
+MAX_EVALUATIONS = 6
 
 
 def _information(field: LikelihoodField, pts: np.ndarray, pose: Pose2D, mc: MatchConfig):
@@ -277,8 +307,9 @@ def _information(field: LikelihoodField, pts: np.ndarray, pose: Pose2D, mc: Matc
     weight = max(weight, 1e-9)
     vals, vecs = np.linalg.eigh(norm @ info @ norm / weight)
     # invert in the normalised frame, a direction below min_constraint counted as unconstrained
-    kept = np.where(vals >= mc.min_constraint, np.maximum(vals, RIDGE), RIDGE)
-    cov_n = (vecs / kept) @ vecs.T * (variance / weight)
+    spread = np.where(vals >= mc.min_constraint, variance / (weight * np.maximum(vals, 1e-12)),
+                      UNCONSTRAINED_VARIANCE)
+    cov_n = (vecs * spread) @ vecs.T
     cov = norm @ cov_n @ norm
     return 0.5 * (cov + cov.T), float(vals[0]), vecs[:, 0]
 

@@ -47,6 +47,7 @@ class PoseGraph:
         self._new_factors = gtsam.NonlinearFactorGraph()
         self._new_values = gtsam.Values()
         self._keys: set[int] = set()
+        self._tied: set[int] = set()            # nodes some edge touches
         self._estimate: dict[int, Pose2D] = {}
         self.edges = 0
 
@@ -66,6 +67,7 @@ class PoseGraph:
         self._require_node(key)
         require_pose(pose, f"prior of node {key}")
         self._new_factors.add(gtsam.PriorFactorPose2(key, to_gtsam(pose), _noise(sigmas, None)))
+        self._tied.add(key)
         self.edges += 1
 
     def add_between(self, a: int, b: int, delta: Pose2D, sigmas: Sequence[float] | None = None,
@@ -84,6 +86,7 @@ class PoseGraph:
         if robust:
             noise = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(ROBUST_WIDTH), noise)
         self._new_factors.add(gtsam.BetweenFactorPose2(a, b, to_gtsam(delta), noise))
+        self._tied.update((a, b))
         self.edges += 1
 
     # -- solving ----------------------------------------------------------------------
@@ -95,6 +98,10 @@ class PoseGraph:
         """
         if iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {iterations}")
+        loose = sorted(self._keys - self._tied)
+        if loose:
+            raise ValueError(f"the pose graph cannot be solved: node(s) {loose} have no edge "
+                             "(add a prior or a between edge first)")
         try:
             self._isam.update(self._new_factors, self._new_values)
             for _ in range(iterations - 1):

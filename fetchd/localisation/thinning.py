@@ -24,7 +24,9 @@ def thin(points: np.ndarray, voxel: float, max_points: int | None = None) -> np.
     if len(pts) == 0:
         return np.zeros((0, 2))
     cells = np.floor(pts / voxel).astype(np.int64)
-    _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    cells -= cells.min(axis=0)
+    key = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]     # one int per square
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
     out = np.stack([np.bincount(inverse, weights=pts[:, 0], minlength=len(counts)),
                     np.bincount(inverse, weights=pts[:, 1], minlength=len(counts))], axis=1)

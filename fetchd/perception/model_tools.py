@@ -89,13 +89,29 @@ def _import_ultralytics():
     return YOLO
 
 
+def model_dir() -> Path:
+    """Where exported models go and where ``fetchd demo`` looks for one: ``$FETCHD_MODEL_DIR``,
+    else ``$XDG_DATA_HOME/fetchd/models`` (``~/.local/share/fetchd/models``)."""
+    if os.environ.get("FETCHD_MODEL_DIR"):
+        return Path(os.environ["FETCHD_MODEL_DIR"]).expanduser()
+    base = Path(os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share")
+    return base / "fetchd" / "models"
+
+
+def find_model() -> Path | None:
+    """The newest ``.onnx`` model in :func:`model_dir`, or None."""
+    d = model_dir()
+    found = sorted(d.glob("*.onnx"), key=lambda p: p.stat().st_mtime, reverse=True) if d.is_dir() else []
+    return found[0] if found else None
+
+
 def export_model(weights: str | os.PathLike, imgsz: int = 640, out: str | os.PathLike | None = None,
                  opset: int | None = None) -> ExportResult:
     """Convert Ultralytics weights (``.pt``) to a static-shape ONNX detection model.
 
     ``weights`` may also be an architecture file such as ``yolov8n.yaml`` (randomly
-    initialised; only good for tests). The file lands at ``out`` (default: beside
-    the weights, same stem, ``.onnx``), with Ultralytics' metadata, class names
+    initialised; only good for tests). The file lands at ``out`` (default: the
+    standard model directory, :func:`model_dir`, same stem, ``.onnx``), with Ultralytics' metadata, class names
     included; the result is loaded back with fetchd's own detector before this
     returns, so a successful export is one the daemon can run.
 
@@ -111,8 +127,7 @@ def export_model(weights: str | os.PathLike, imgsz: int = 640, out: str | os.Pat
     if not isinstance(imgsz, int) or isinstance(imgsz, bool) or imgsz < 32 or imgsz % 32:
         raise ModelError(f"imgsz {imgsz!r} must be a positive multiple of 32 (the network's stride)")
     YOLO = _import_ultralytics()
-    target = Path(out).expanduser() if out else (Path.cwd() / f"{w.stem}.onnx" if is_arch
-                                                 else w.with_suffix(".onnx"))
+    target = Path(out).expanduser() if out else model_dir() / f"{w.stem}.onnx"
     try:
         model = YOLO(str(w))       # an architecture name not on disk resolves to ultralytics' own
         if getattr(model, "task", "detect") != "detect":

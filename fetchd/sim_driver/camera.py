@@ -1,4 +1,8 @@
-"""The simulated RGB-D camera: a RealSense D435-like view rendered by pybullet's tiny renderer.
+"""The simulated RGB-D camera: a RealSense D435-like view rendered by pybullet.
+
+* Rendered by the renderer ``sim.renderer`` names (:mod:`.render_backend`):
+  pybullet's tiny CPU renderer by default, or its EGL plugin (several times
+  faster on Mesa's llvmpipe; same geometry, different shading).
 
 * 640×480 colour with fx = fy = 614 px (scaled with width), depth registered
   to colour by construction (one render gives both), linearised from the
@@ -36,6 +40,7 @@ import collections
 import math
 import threading
 
+import cv2
 import numpy as np
 import pybullet as p
 
@@ -54,21 +59,24 @@ LIGHT_AMBIENT, LIGHT_DIFFUSE, LIGHT_SPECULAR = 0.55, 0.5, 0.05
 SEGMENTATION_KEEP = 8            # frames whose masks stay available to the ground-truth detector
 
 
-def projection_matrix(intr: Intrinsics, near: float = NEAR, far: float = FAR) -> list[float]:
+def projection_matrix(intr: Intrinsics, near: float = NEAR, far: float = FAR,
+                      sample_x: float = 0.0, sample_y: float = 1.0) -> list[float]:
     """OpenGL projection (column-major) reproducing pinhole ``intr`` in pybullet's pixel grid.
 
-    The tiny renderer samples column i at NDC x = 2i/w − 1 and row j (from the
-    top) at NDC y = 1 − 2(j + 1)/h — pixel corners, not centres — which was
-    measured by back-projecting rendered floor depth against the analytic
-    floor plane (a half-pixel error there is 4 mm of depth at 1.5 m). The
-    matrix puts pixel (cx, cy) on the optical axis under that convention.
+    A renderer samples column i at NDC x = 2(i + sample_x)/w − 1 and row j
+    (from the top) at NDC y = 1 − 2(j + sample_y)/h. The tiny renderer's
+    (0, 1) — pixel corners, not centres, the defaults here — was measured by
+    back-projecting rendered floor depth against the analytic floor plane (a
+    half-pixel error there is 4 mm of depth at 1.5 m); OpenGL (the EGL
+    plugin) samples centres, (0.5, 0.5). The matrix puts pixel (cx, cy) on the
+    optical axis under the renderer's convention.
     """
     w, h = intr.width, intr.height
     m = np.zeros((4, 4))
     m[0, 0] = 2 * intr.fx / w
     m[1, 1] = 2 * intr.fy / h
-    m[0, 2] = 1 - 2 * intr.cx / w
-    m[1, 2] = 2 * (intr.cy + 1) / h - 1
+    m[0, 2] = 1 - 2 * (intr.cx + sample_x) / w
+    m[1, 2] = 2 * (intr.cy + sample_y) / h - 1
     m[2, 2] = -(far + near) / (far - near)
     m[2, 3] = -2 * far * near / (far - near)
     m[3, 2] = -1.0
@@ -110,7 +118,9 @@ class SimCamera(SimDevice, Camera):
         self._init_sim(sim)
         prm = sim.params
         self._intr = rm.camera_intrinsics(prm.camera_width, prm.camera_height)
-        self._proj = projection_matrix(self._intr)
+        self._renderer = sim.renderer
+        self._proj = projection_matrix(self._intr, sample_x=self._renderer.sample_x,
+                                       sample_y=self._renderer.sample_y)
         self._period = 1.0 / prm.camera_rate_hz
         self._latency = prm.camera_latency_ms / 1000.0
         self._rng = np.random.Generator(np.random.PCG64(prm.seed * 31 + 11))
@@ -124,6 +134,7 @@ class SimCamera(SimDevice, Camera):
         self.frames_dropped = 0
         self._paced = False
         self._pending_hold: float | None = None
+        self._handoff: float | None = None   # the reader's hold-over while it reads (see read)
         self._hold_lock = threading.Lock()  # pace_to_reader(False) may come from another thread
 
     @property
@@ -171,30 +182,69 @@ class SimCamera(SimDevice, Camera):
             raise DriverError(f"sim camera: timeout must be a finite number >= 0, got {timeout!r}")
         with self._read_lock:
             self._require_open()
+            with self._hold_lock:
+                paced = self._paced
+            if paced:   # hold at the next thing this read waits for before letting go of the frame
+                self._move_handoff(self._next_event())
             self._release_reader_hold()  # the reader is done with the previous frame
-            give_up = self.clock.now() + timeout
-            while True:
-                now = self.clock.now()
-                if self._queue and self._queue[0][0] <= now + 1e-9:
-                    return self._deliver(self._queue.popleft()[1])
-                self._next_k = max(self._next_k, math.ceil(now / self._period - 1e-9))
-                capture_at = self._next_k * self._period
-                deliver_at = self._queue[0][0] if self._queue else math.inf
-                event = min(capture_at, deliver_at)
-                if event > give_up + 1e-9:
-                    self.clock.wait_until(give_up)
-                    raise DriverTimeout(f"sim camera: no frame within {timeout:.3f} s of sim time")
-                if deliver_at <= capture_at:
-                    if not self.clock.wait_until(deliver_at):
-                        raise DriverTimeout("sim camera: the sim clock stopped advancing")
-                    continue
-                self._next_k += 1
-                if self._drop():
-                    if not self.clock.wait_until(capture_at):
-                        raise DriverTimeout("sim camera: the sim clock stopped advancing")
-                    continue
-                frame = self._capture_at(capture_at)
-                self._queue.append((frame.stamp + self._latency, frame))
+            try:
+                return self._next_frame(timeout)
+            finally:
+                self._move_handoff(None)
+
+    def _move_handoff(self, t: float | None) -> None:
+        """Keep one hold at the sim time this read waits for next (None: let go of it).
+
+        Paced, sim time must not run past a frame the reader has not had: the hold
+        on the delivered frame is released only once a hold sits at the next
+        capture (or delivery), and each wait moves it on. Without the hand-over a
+        reader descheduled on a loaded machine let the control loop step on for
+        whole frame periods, and the frames in between were never rendered (a 5 Hz
+        camera gave the navigator under 1 Hz of sim time).
+        """
+        old, self._handoff = self._handoff, t
+        if t is not None:
+            self.clock.add_hold(t)
+        if old is not None:
+            self.clock.release_hold(old)
+
+    def _next_event(self) -> float:
+        k = max(self._next_k, math.ceil(self.clock.now() / self._period - 1e-9))
+        return min(k * self._period, self._queue[0][0] if self._queue else math.inf)
+
+    def _wait(self, t: float) -> bool:
+        if self._handoff is not None:
+            self._move_handoff(t)
+        return self.clock.wait_until(t)
+
+    def _next_frame(self, timeout: float) -> RGBDFrame:
+        """The next frame due (rendered when its capture time comes), or DriverTimeout."""
+        give_up = self.clock.now() + timeout
+        while True:
+            now = self.clock.now()
+            if self._queue and self._queue[0][0] <= now + 1e-9:
+                return self._deliver(self._queue.popleft()[1])
+            self._next_k = max(self._next_k, math.ceil(now / self._period - 1e-9))
+            capture_at = self._next_k * self._period
+            deliver_at = self._queue[0][0] if self._queue else math.inf
+            event = min(capture_at, deliver_at)
+            if event > give_up + 1e-9:
+                self._move_handoff(None)
+                self.clock.wait_until(give_up)
+                raise DriverTimeout(f"sim camera: no frame within {timeout:.3f} s of sim time")
+            if deliver_at <= capture_at:
+                if not self._wait(deliver_at):
+                    raise DriverTimeout("sim camera: the sim clock stopped advancing")
+                continue
+            self._next_k += 1
+            if self._drop():
+                if not self._wait(capture_at):
+                    raise DriverTimeout("sim camera: the sim clock stopped advancing")
+                continue
+            if self._handoff is not None:
+                self._move_handoff(capture_at)
+            frame = self._capture_at(capture_at)
+            self._queue.append((frame.stamp + self._latency, frame))
 
     def _drop(self) -> bool:
         prob = self.sim.params.drop_frame_prob
@@ -222,13 +272,16 @@ class SimCamera(SimDevice, Camera):
             cam_world = sim.link_world("camera_link")
             cam_world[:3, :3] = cam_world[:3, :3] @ OPTICAL_IN_LINK
             flags = 0 if self.keep_segmentation else p.ER_NO_SEGMENTATION_MASK
-            _, _, rgba, depth_buf, seg = p.getCameraImage(
+            _, _, rgba, depth_buf, seg = sim.render_thread.call(
+                p.getCameraImage,
                 intr.width, intr.height, view_matrix(cam_world), self._proj,
                 shadow=0, lightDirection=light_direction(cam_world), lightAmbientCoeff=LIGHT_AMBIENT,
                 lightDiffuseCoeff=LIGHT_DIFFUSE, lightSpecularCoeff=LIGHT_SPECULAR,
-                renderer=p.ER_TINY_RENDERER, flags=flags, physicsClientId=sim.cid)
+                renderer=self._renderer.flag, flags=flags, physicsClientId=sim.cid)
         self.frames_rendered += 1
-        color = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)[:, :, :3])
+        # RGBA → packed RGB: cv2's conversion is the same bytes as a numpy slice-and-copy, ~10× faster
+        color = cv2.cvtColor(np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4),
+                             cv2.COLOR_RGBA2RGB)
         depth = linearise_depth(np.asarray(depth_buf, dtype=np.float32).reshape(intr.height, intr.width))
         depth = self._apply_depth_faults(depth)
         depth[(depth < DEPTH_MIN) | (depth > DEPTH_MAX)] = np.nan

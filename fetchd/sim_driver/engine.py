@@ -1,7 +1,9 @@
 """The simulation: one pybullet client holding the world and the robot.
 
 :class:`Simulation` owns the pybullet connection, the generated assets, the
-robot body and the :class:`~.sim_clock.SimClock`. Devices register *pre-step*
+robot body, the camera's renderer (:mod:`.render_backend`; the EGL plugin
+must be loaded before any body, and every GL-touching call runs on one
+:class:`~.render_thread.RenderThread`) and the :class:`~.sim_clock.SimClock`. Devices register *pre-step*
 hooks (apply motor commands, enforce command deadlines) and *post-step* hooks
 (integrate odometry from the wheel encoders); the clock calls :meth:`_step`
 once per physics step.
@@ -29,6 +31,8 @@ import pybullet as p
 from ..description import DEFAULT, RobotDescription
 from . import robot_model as rm
 from .params import SimParams
+from .render_backend import Renderer, renderer
+from .render_thread import RenderThread
 from .sim_clock import SimClock
 from .world_build import BuiltWorld, WorldBuilder
 from .world_spec import WorldSpec, make_world
@@ -56,13 +60,19 @@ class Simulation:
         # delete the generated assets even if nobody calls close() (a script that just exits)
         self._cleanup = weakref.finalize(self, shutil.rmtree, str(self.asset_dir), True)
         self.closed = False
+        #: the camera's renderer (``sim.renderer``)
+        self.renderer: Renderer = renderer(params.renderer)
+        self._render_plugin: int | None = None
+        #: where GL-touching calls run: the EGL context is bound to the thread that loaded the plugin
+        self.render_thread = RenderThread(dedicated=self.renderer.name == "egl")
         mode = p.GUI if params.gui else p.DIRECT
         with self.lock:
-            self.cid = p.connect(mode)
+            self.cid = self.render_thread.call(p.connect, mode)
             if self.cid < 0:
+                self.render_thread.stop()
                 raise RuntimeError("pybullet could not connect (GUI needs a display)")
             try:
-                self._setup(spec)
+                self.render_thread.call(self._setup, spec)   # the plugin sees each body's visuals load
             except BaseException:
                 self.close()
                 raise
@@ -75,6 +85,7 @@ class Simulation:
     def _setup(self, spec: WorldSpec | None) -> None:
         cid = self.cid
         p.resetSimulation(physicsClientId=cid)
+        self._render_plugin = self.renderer.attach(cid)   # before any body: the plugin sees bodies as they load
         p.setGravity(0, 0, -9.81, physicsClientId=cid)
         p.setTimeStep(1.0 / self.params.physics_hz, physicsClientId=cid)
         p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=cid)
@@ -201,10 +212,16 @@ class Simulation:
             if clock is not None:
                 clock.close()
             try:
-                p.disconnect(physicsClientId=self.cid)
+                self.render_thread.call(self._disconnect)
             except Exception:  # already gone (e.g. the GUI window was closed)
                 log.debug("sim: pybullet client %s already disconnected", self.cid)
+            finally:
+                self.render_thread.stop()
         self._cleanup()
+
+    def _disconnect(self) -> None:
+        Renderer.detach(self.cid, self._render_plugin)
+        p.disconnect(physicsClientId=self.cid)
 
 
 def _joint_limit_force(description: RobotDescription, joint: str):

@@ -13,7 +13,16 @@ FIELDS: dict[str, Field] = {
     "gripper_id": Field(6, integer(0, 252), "servo id of the gripper"),
     "pan_id": Field(7, integer(0, 252), "servo id of the head pan"),
     "tilt_id": Field(8, integer(0, 252), "servo id of the head tilt"),
-    "read_timeout": Field(0.05, number(0.005, 1.0), "a sync read that has not answered in this long, s, failed"),
+    "gripper_closed_deg": Field(-40.0, number(-180.0, 180.0), "gripper servo angle, deg, at the "
+                                "description's smallest aperture (fingers closed)"),
+    "gripper_open_deg": Field(40.0, number(-180.0, 180.0), "gripper servo angle, deg, at the "
+                              "description's largest aperture (fingers open)"),
+    "rate_hz": Field(100.0, number(5.0, 500.0), "bus I/O ticks per second: one goal sync write and "
+                     "one state sync read each"),
+    "accel_time": Field(0.1, number(0.01, 2.0), "time, s, a joint takes to reach its top speed from "
+                        "rest: sets each servo's Profile Acceleration from its velocity limit"),
+    "read_timeout": Field(0.034, number(0.002, 1.0), "a reply that has not arrived this long, s, after "
+                          "its bytes could have, failed (the SDK's own budget is 0.034)"),
     "stale_after": Field(0.25, number(0.02, 5.0), "joint state older than this, s, is a FAULT"),
 }
 
