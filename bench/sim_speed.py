@@ -145,7 +145,7 @@ def main(argv=None) -> int:
     for hz in sorted({240.0, 250.0, default_hz}):
         s = loop_rate(hz)
         print(f"  physics {hz:5.0f} Hz: periods {s['min_ms']:.2f}-{s['max_ms']:.2f} ms, p50 {s['p50_ms']:.2f} ms; "
-              f"status measured_hz {s['measured_hz']:.2f} (1/p50), rate_hz {s['rate_hz']:.0f}; "
+              f"status measured_hz {s['measured_hz']:.2f} (mean), median_hz {s.get('median_hz', float('nan')):.2f} (1/p50), rate_hz {s['rate_hz']:.0f}; "
               f"true mean {s['mean_hz']:.2f} Hz" + ("  <- default" if hz == default_hz else ""), flush=True)
     if args.skip_episode:
         return 0

@@ -30,14 +30,14 @@ class RollingStats:
                 self._max_ever = value
 
     def summary(self) -> dict[str, float]:
-        """p50, p99 and max of the window (zeros when empty), and the max since start."""
+        """p50, p99, mean and max of the window (zeros when empty), and the max since start."""
         with self._lock:
             data = np.fromiter(self._samples, dtype=float, count=len(self._samples))
             max_ever = self._max_ever
         if data.size == 0:
-            return {"p50": 0.0, "p99": 0.0, "max": 0.0, "max_ever": max_ever, "n": 0}
+            return {"p50": 0.0, "p99": 0.0, "mean": 0.0, "max": 0.0, "max_ever": max_ever, "n": 0}
         p50, p99 = np.percentile(data, [50, 99])
-        return {"p50": float(p50), "p99": float(p99), "max": float(data.max()),
+        return {"p50": float(p50), "p99": float(p99), "mean": float(data.mean()), "max": float(data.max()),
                 "max_ever": max_ever, "n": int(data.size)}
 
 
@@ -86,7 +86,11 @@ class LoopStats:
         ms = 1000.0
         return {
             "rate_hz": 1.0 / self.nominal_period,
-            "measured_hz": (1.0 / per["p50"]) if per["p50"] > 0 else 0.0,
+            # ticks per second over the window: the true rate. A lockstep sim's loop ticks on
+            # physics steps (240 Hz: 20.83 ms four times, then 16.67 ms), so the median period
+            # (median_hz) reads 48 Hz while the loop keeps 50 on average.
+            "measured_hz": (1.0 / per["mean"]) if per["mean"] > 0 else 0.0,
+            "median_hz": (1.0 / per["p50"]) if per["p50"] > 0 else 0.0,
             "p50_ms": per["p50"] * ms, "p99_ms": per["p99"] * ms, "max_ms": per["max"] * ms,
             "period_error_p50_ms": err["p50"] * ms, "period_error_p99_ms": err["p99"] * ms,
             "period_error_max_ms": err["max"] * ms,
