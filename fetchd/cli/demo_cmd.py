@@ -1,18 +1,23 @@
-"""``fetchd demo``: the README's main job, end to end against a real daemon process.
+"""``fetchd demo``: the README's main job — a whole fetch — against a real daemon process.
 
 It starts ``fetchd run`` as a child (exactly what systemd runs) on a private
-socket, waits for READY=1, and then, in the simulator, asks the daemon to find
-a named object in the ``home-1`` world — explore, confirm it, approach it to
-the standoff — printing the navigation progress as it arrives, checking the
-final distance against the simulator's ground truth, and naming the map
-picture the daemon saved. With a driver that has no world to search (``fake``)
-it drives a metre and a quarter turn through the socket instead. Either way it
-prints the daemon's status and stops it with SIGTERM, as systemd would.
+socket, waits for READY=1, and in the simulator gives it a command: by default
+"bring the banana to the banana bin" in ``home-1``, or ``--say "..."``,
+``--wav FILE``, ``--object X --to Y``. It prints each mission phase as it
+goes, then checks the delivery against the simulator's ground truth (the
+object on the floor near home, in the bin's footprint, or by the person, and
+not in the gripper), and names the job's report and pictures. The real YOLO
+model is used when ``--model`` names one, the config sets one, or one is in
+the model directory ``fetchd model export`` writes to; otherwise the sim's
+ground-truth detector, which the demo says loudly. With a driver that has no
+world (``fake``) it drives a metre and a quarter turn through the socket.
+Either way it prints the daemon's status and stops it with SIGTERM.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -20,16 +25,24 @@ from pathlib import Path
 
 from .commands import command
 
-SEARCH_TIMEOUT = 600.0  # wall seconds
+MISSION_TIMEOUT = 900.0   # wall seconds
+DEFAULT_SAY = "bring the banana to the banana bin"
+#: the demo names home-1's bin (tag 0) so a command can say "the banana bin"
+DEMO_BINS = [{"id": 0, "name": "banana bin"}]
 
 
 def _args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--driver", default="sim", help="driver for every device (default: sim)")
-    p.add_argument("--target", default="bottle", help="object to find (COCO class; default: bottle)")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--say", metavar="TEXT", help=f'the command in words (default: "{DEFAULT_SAY}")')
+    what.add_argument("--wav", metavar="FILE", help="a recorded spoken command (WAV) to listen to")
+    what.add_argument("--object", help="the object to fetch (with --to): banana, cup, bottle ...")
+    p.add_argument("--to", default=None, help="with --object: home (default), a person, tag:ID or a bin's name")
     p.add_argument("--nav", choices=("mapped", "vision"), default="mapped", help="navigation mode")
     p.add_argument("--world", default="home-1", help="simulator world (home-1 or random)")
     p.add_argument("--seed", type=int, default=1, help="seed for --world random")
-    p.add_argument("--out", default="fetchd-demo", help="where the daemon saves map pictures")
+    p.add_argument("--model", help="YOLO .onnx model (default: perception.model, else the model directory)")
+    p.add_argument("--out", default="fetchd-demo", help="the daemon's state directory (journal, reports, pictures)")
     p.add_argument("--config", metavar="PATH", help="config file for the daemon")
 
 
@@ -37,18 +50,21 @@ def _say(text: str) -> None:
     print(f"[demo] {text}", flush=True)
 
 
-@command("demo", "start a daemon and run the main job: find an object in the simulated home", _args)
+@command("demo", "start a daemon and run the main job: a whole fetch in the simulated home", _args)
 def demo(args: argparse.Namespace) -> int:
     from ..daemon.client import connect
     from ..daemon.launcher import DaemonProcess, LaunchError
     from .fetchctl import format_status
 
     out = Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
     run_args = ["--driver", args.driver, "--state-dir", str(out)]
+    config_path = args.config
     if args.driver == "sim":
         run_args += ["--world", args.world, "--seed", str(args.seed), "--nav", args.nav]
+        config_path = _demo_config(out, args)
     _say(f"starting `fetchd run {' '.join(run_args)}` on a private socket ...")
-    daemon = DaemonProcess(run_args, config_path=args.config)
+    daemon = DaemonProcess(run_args, config_path=config_path)
     try:
         try:
             daemon.start()
@@ -56,11 +72,8 @@ def demo(args: argparse.Namespace) -> int:
             print(f"fetchd demo: the daemon did not start: {exc}", file=sys.stderr)
             return 1
         _say(f"daemon ready (READY=1) on {daemon.socket_path}")
-        with connect(daemon.socket_path, timeout=30.0) as client:
-            if args.driver == "sim":
-                ok = _search(client, daemon.socket_path, args)
-            else:
-                ok = _drive(client)
+        with connect(daemon.socket_path, timeout=60.0) as client:
+            ok = _fetch(client, daemon.socket_path, args) if args.driver == "sim" else _drive(client)
             print(format_status(client.call("status")))
         code = daemon.terminate()
         stopping = any("STOPPING=1" in m for m in daemon.messages)
@@ -71,20 +84,48 @@ def demo(args: argparse.Namespace) -> int:
         daemon.close()
 
 
-def _search(client, socket_path: str, args: argparse.Namespace) -> bool:
+def _demo_config(out: Path, args: argparse.Namespace) -> str:
+    """A config for the demo daemon: the user's file (if any) with the demo's bin name and model."""
+    from .. import config as config_mod
+    from ..perception.model_tools import find_model
+    cfg = config_mod.load(args.config)
+    if not cfg["tags"]["destinations"]:
+        cfg["tags"]["destinations"] = DEMO_BINS
+    model = args.model or cfg["perception"]["model"] or (str(find_model()) if find_model() else "")
+    cfg["perception"]["model"] = str(Path(model).resolve()) if model else ""
+    path = out / "demo.toml"
+    path.write_text(config_mod.to_toml(cfg, with_docs=False))
+    return str(path)
+
+
+def _fetch(client, socket_path: str, args: argparse.Namespace) -> bool:
     from ..daemon.client import connect
     status = client.call("status")
     detector = status.get("perception", {}).get("detector") or {}
-    _say(f"detector: {detector.get('backend')}" + (f" ({detector.get('note')})" if detector.get("note") else ""))
-    with connect(socket_path, timeout=30.0) as events:
-        events.subscribe(["navigation", "fault", "estop"])
-        client.call("approach", {"target": args.target, "mode": args.nav})
-        _say(f"searching {args.world} for a {args.target} ({args.nav} mode) ...")
+    backend = str(detector.get("backend", ""))
+    if "ground" in backend or "truth" in backend:
+        _say("!!! NO YOLO MODEL: detections are the SIMULATOR'S GROUND TRUTH, not vision "
+             "(pass --model, set perception.model, or `fetchd model export`) !!!")
+    else:
+        _say(f"detector: {backend}" + (f" ({detector.get('note')})" if detector.get("note") else ""))
+    truth0 = client.call("sim_truth")
+    with connect(socket_path, timeout=60.0) as events:
+        events.subscribe(["mission", "fault", "estop"])
+        if args.wav:
+            started = client.call("listen", {"wav": str(Path(args.wav).resolve())})
+            _say(f"heard: {started['transcript']['text']!r}")
+        elif args.object:
+            started = client.call("fetch", {"object": args.object, "to": args.to})
+        else:
+            started = client.call("command", {"text": args.say or DEFAULT_SAY})
+        job = started["job"]
+        _say(f"job {job}: {started['says']} ({args.world}, {args.nav} mode)")
         t0 = time.monotonic()
-        while True:
-            if time.monotonic() - t0 > SEARCH_TIMEOUT:
-                client.call("cancel")
-                _say(f"gave up after {SEARCH_TIMEOUT:.0f} s")
+        outcome = None
+        while outcome is None:
+            if time.monotonic() - t0 > MISSION_TIMEOUT:
+                client.call("cancel", {"reason": "demo timeout"})
+                _say(f"gave up after {MISSION_TIMEOUT:.0f} s")
                 return False
             try:
                 ev = events.next_event(timeout=10.0)
@@ -92,29 +133,63 @@ def _search(client, socket_path: str, args: argparse.Namespace) -> bool:
                 continue
             if ev["kind"] in ("fault", "estop"):
                 _say(f"{ev['kind']}: {ev.get('reason')}")
-                continue
-            if ev.get("state") == "progress":
-                pose = client.call("status")["pose"]
-                _say(f"t={time.monotonic() - t0:5.1f}s  ({pose['x']:+.2f}, {pose['y']:+.2f})  {ev['note']}")
-            elif "result" in ev:
-                return _report(client, ev, args.target, time.monotonic() - t0)
+            elif ev.get("job") == job and ev.get("phase"):
+                why = (ev.get("detail") or {}).get("why", "")
+                _say(f"t={time.monotonic() - t0:6.1f}s  {ev['phase']:<13} {why}")
+                outcome = ev.get("outcome")
+            elif ev.get("job") == job and ev.get("state") == "recovery":
+                _say(f"   recovery: {ev.get('recovery')} ({ev.get('detail', '')})")
+        report = None
+        try:
+            ev = events.next_event(timeout=10.0)
+            report = ev.get("report") if ev.get("state") == "report" else None
+        except TimeoutError:
+            pass
+    _say(f"mission {outcome['result']} ({outcome['cause']}): {outcome['reason']}")
+    delivered = _check_delivery(client, started["command"], truth0)
+    if report:
+        _say(f"report: {report}/summary.json")
+        try:
+            summary = json.loads(Path(report, "summary.json").read_text())
+            for pic in summary.get("pictures", []):
+                _say(f"picture: {report}/{pic}")
+        except (OSError, ValueError):
+            pass
+    return outcome["result"] == "done" and delivered
 
 
-def _report(client, ev: dict, target: str, wall: float) -> bool:
-    cause = f" ({ev['cause']})" if ev.get("cause") else ""
-    _say(f"navigation {ev['result']}{cause}: {ev['reason']} ({ev.get('sim_time', 0):.1f} s sim, {wall:.1f} s wall)")
-    try:
-        truth = client.call("sim_truth")
-    except Exception:
-        truth = None
-    if truth is not None:
-        robot = truth["robot"]
-        near = min((math.hypot(o["x"] - robot["x"], o["y"] - robot["y"]), o["name"])
-                   for o in truth["objects"] if o["class"] == target)
-        _say(f"ground truth: {near[1]} is {near[0]:.2f} m from the robot's centre")
-    if ev.get("map"):
-        _say(f"map picture: {ev['map']}")
-    return ev["result"] == "reached"
+def _check_delivery(client, command: dict, truth0: dict) -> bool:
+    """The delivery judged on ground truth: where the object is now, and that it was let go."""
+    truth = client.call("sim_truth")
+    cls = command["object"]
+    dest = command["destination"]
+    held = truth.get("held")
+    start = truth0["robot"]
+    objs = [o for o in truth["objects"] if o["class"] == cls]
+    moved = [o for o in objs if not any(math.hypot(o["x"] - a["x"], o["y"] - a["y"]) < 0.05
+                                        for a in truth0["objects"] if a["name"] == o["name"])]
+    if not moved:
+        _say(f"ground truth: no {cls} has moved" + (f" (held: {held})" if held else ""))
+        return False
+    o = moved[0]
+    if dest["kind"] == "home":
+        d = math.hypot(o["x"] - start["x"], o["y"] - start["y"])
+        ok = d <= 1.0 and not held
+        _say(f"ground truth: {o['name']} is {d:.2f} m from where the command was given"
+             f"{'' if not held else ', still held'} -> {'delivered' if ok else 'NOT delivered'}")
+    elif dest["kind"] == "tag":
+        bins = [b for b in truth["bins"] if b["tag_id"] == dest["id"]]
+        d = min((math.hypot(o["x"] - b["x"], o["y"] - b["y"]) for b in bins), default=math.inf)
+        ok = d <= 0.25 and not held
+        _say(f"ground truth: {o['name']} is {d:.2f} m from the centre of tag {dest['id']}'s bin "
+             f"-> {'delivered' if ok else 'NOT delivered'}")
+    else:
+        people = [p for p in truth["people"] if p["face"].casefold() == dest["name"].casefold()]
+        d = min((math.hypot(o["x"] - p["x"], o["y"] - p["y"]) for p in people), default=math.inf)
+        ok = d <= 1.2 and not held
+        _say(f"ground truth: {o['name']} is {d:.2f} m from {dest['name']} -> "
+             f"{'handed over' if ok else 'NOT handed over'}")
+    return ok
 
 
 def _drive(client) -> bool:

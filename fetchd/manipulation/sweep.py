@@ -237,6 +237,9 @@ class Sweep:
 
 #: a middle band holding less than this share of the fullest shifted band is moved to it
 SPARSE_BAND = 0.6
+#: a narrowest width down to this much below the closed gripper is taken as the measurement's
+#: error, not the object's: the fingers close fully on it (m)
+NARROW_TOLERANCE = 0.008
 
 
 def _extent(values: np.ndarray, mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -336,8 +339,14 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
     out = (yaw_out, tuple(width.tolist()), tuple(bool(x) for x in seen))
     closed, opened = gripper.aperture
     narrowest = float(np.nanmin(np.where(seen, width, np.nan)))
-    if narrowest < closed + settings.min_squeeze:
+    # with the view known (far sides checked), a narrowest width within NARROW_TOLERANCE of the
+    # closed gripper is the measurement's error on a rounded object (a banana seen at a slant
+    # measured 3.2 cm of its 3.7): the fingers close fully on it, and the verification tells a
+    # grasp that held from one that slipped. Blind, a shallow shell could be a wide object.
+    tolerance = NARROW_TOLERANCE if cell_up is not None else -settings.min_squeeze
+    if narrowest < closed - tolerance:
         return Sweep("too_narrow", (), *out)
+    width = np.where(seen, np.maximum(width, closed + settings.min_squeeze), width)
     fits = seen & (width + settings.width_margin <= opened)
     if not fits.any():
         return Sweep("too_wide", (), *out)

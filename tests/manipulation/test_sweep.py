@@ -247,3 +247,21 @@ def test_shape_footprint_and_pad_height():
     z = pad_height(0.20, 0.0, GRIPPER, SETTINGS)
     assert z + half + GRIPPER.finger_offset == pytest.approx(0.20 + SETTINGS.palm_clearance)
     assert pad_height(0.46, 0.40, GRIPPER, SETTINGS) - half >= 0.40 + SETTINGS.plane_clearance
+
+
+def test_a_width_just_under_the_closed_gripper_is_grasped_fully_closed_when_the_view_is_known():
+    """A 3.2 cm cylinder (a banana's measured width from a slant; the gripper closes to 3.0 cm,
+    so the old rule's 3.3 cm refused it) is grasped with the fingers closing fully; a 2 cm one
+    is still too narrow, and so is the 3.2 cm one when the view is unknown."""
+    rng = np.random.default_rng(21)
+    closed = GRIPPER.aperture[0]
+    for radius, verdict in ((0.016, "ok"), (0.010, "too_narrow")):
+        pts = cylinder_points(rng, 0.4, 0.0, radius, 0.03, n=6000)
+        up = np.where(pts[:, 2] > 0.029, 1.0, 0.0)
+        sweep = min_width_sweep(pts, np.zeros((0, 3)), GRIPPER, SETTINGS, up=up, view=(1.0, 0.0))
+        assert sweep.verdict == verdict, (radius, sweep.min_width)
+        if verdict == "ok":
+            assert sweep.candidates[0].width == pytest.approx(closed + SETTINGS.min_squeeze)
+    blind = min_width_sweep(cylinder_points(rng, 0.4, 0.0, 0.016, 0.03, n=6000), np.zeros((0, 3)),
+                            GRIPPER, SETTINGS)
+    assert blind.verdict == "too_narrow"
