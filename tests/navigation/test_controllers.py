@@ -12,7 +12,6 @@ from fetchd.navigation.outcome import Cause
 from fetchd.navigation.follower import PathFollower
 from fetchd.navigation.reactive import forward_clearance
 from fetchd.navigation.sighting import Sighting
-from fetchd.navigation.vision import VisionNavigator
 from fetchd.testing.synthetic import Box, Scene
 
 from nav_helpers import INTR, cfg, frame, wall_x
@@ -147,121 +146,7 @@ def test_approach_waits_for_a_localised_sighting():
     assert a.update(0.1, Pose2D(), seen(0.1)).kind == "plan"
 
 
-# -- vision mode ----------------------------------------------------------------------
-def test_vision_scans_a_full_turn_then_fails():
-    c = cfg(vision_scan_rate=0.5, vision_roam_legs=0)
-    v = VisionNavigator(c)
-    theta = 0.0
-    for i in range(100):
-        cmd = v.update(i * 0.1, Pose2D(0, 0, wrap_angle(theta)), None)
-        if cmd.kind != "drive":
-            break
-        assert cmd.linear == 0.0 and cmd.angular == 0.5
-        theta += 0.065
-    assert cmd.kind == "failed" and cmd.cause is Cause.NOT_FOUND and "full turn" in cmd.reason
-    assert 96 <= i <= 98                       # 2 pi / 0.065 = 96.7 steps
-
-
-def _kinematic(pose, cmd, dt):
-    th = pose.theta + cmd.angular * dt
-    return Pose2D(pose.x + cmd.linear * dt * math.cos(th), pose.y + cmd.linear * dt * math.sin(th),
-                  wrap_angle(th))
-
-
-def test_vision_roams_to_the_most_open_heading_then_scans_again_and_gives_up():
-    """A corridor open only towards +y (heading pi/2): after a full turn it goes there, 2 m on."""
-    v = VisionNavigator(cfg(vision_scan_rate=0.5, vision_roam_legs=2, vision_roam_dist=2.0,
-                            reactive_stop_dist=0.4, max_turn_rate=1.0))
-    pose, t, dt = Pose2D(), 0.0, 0.1
-    open_at = lambda p: 6.0 if abs(wrap_angle(p.theta - math.pi / 2)) < 0.3 else 1.0
-    leg_ends, state = [], v.state
-    for _ in range(3000):
-        cmd = v.update(t, pose, None, clearance=open_at(pose) if v.state != "roaming" else 6.0)
-        if state == "roaming" and v.state == "scanning":
-            leg_ends.append(pose)
-        state = v.state
-        if cmd.kind in ("failed", "reached"):
-            break
-        pose, t = _kinematic(pose, cmd, dt), t + dt
-    assert cmd.kind == "failed" and "from 3 spots" in cmd.reason, cmd.reason
-    assert v.legs == 2 and len(leg_ends) == 2
-    first, second = leg_ends
-    assert 1.9 < math.hypot(first.x, first.y) < 2.2 and first.y > 1.7, "2 m along the open heading"
-    assert second.y > first.y + 1.5, "the second leg may not go back the way the first came"
-
-
-def test_vision_roaming_stops_for_obstacles_and_a_sighting_starts_the_approach():
-    v = VisionNavigator(cfg(vision_scan_rate=0.5, vision_roam_legs=3, vision_roam_dist=2.0,
-                            reactive_stop_dist=0.4))
-    pose, t = Pose2D(), 0.0
-    while v.state == "scanning":
-        cmd = v.update(t, pose, None, clearance=5.0)
-        pose, t = _kinematic(pose, cmd, 0.1), t + 0.1
-    assert v.state == "roaming"
-    for _ in range(100):                      # align with the chosen heading, then drive
-        cmd = v.update(t, pose, None, clearance=5.0)
-        if cmd.linear > 0:
-            break
-        pose, t = _kinematic(pose, cmd, 0.1), t + 0.1
-    assert cmd.linear > 0 and v.state == "roaming"
-    cmd = v.update(t + 0.1, pose, None, clearance=0.3)
-    assert cmd.linear == 0.0 and v.state == "scanning" and "obstacle" in cmd.reason
-    cmd = v.update(t + 0.2, pose, seen(t + 0.2, rng=2.0))
-    assert v.state == "driving" and cmd.linear > 0
-
-
-def test_vision_fails_at_once_with_nowhere_open_to_roam():
-    v = VisionNavigator(cfg(vision_scan_rate=0.5, vision_roam_legs=3, vision_roam_dist=2.0))
-    pose, t = Pose2D(), 0.0
-    for _ in range(200):
-        cmd = v.update(t, pose, None, clearance=0.6)   # nowhere clear past the 0.3 m stop + 0.5 m
-        if cmd.kind == "failed":
-            break
-        pose, t = _kinematic(pose, cmd, 0.1), t + 0.1
-    assert cmd.kind == "failed" and "no open direction" in cmd.reason and v.legs == 0
-
-
-def test_vision_drives_centred_slows_and_stops_at_standoff():
-    c = cfg(vision_speed=0.12, vision_slow_dist=1.0, standoff=0.35, heading_gain=1.5)
-    v = VisionNavigator(c)
-    cmd = v.update(0.0, Pose2D(), seen(0.0, offset=20.0, rng=3.0))
-    assert v.state == "driving" and cmd.linear == pytest.approx(0.12)
-    assert cmd.angular == pytest.approx(-1.5 * math.atan2(20.0, FX)), "steers towards the target"
-    assert v.update(0.1, Pose2D(), seen(0.1, rng=0.85)).linear == pytest.approx(0.06)
-    assert v.update(0.2, Pose2D(), seen(0.2, rng=0.36)).linear == pytest.approx(0.03), "floor speed"
-    cmd = v.update(0.3, Pose2D(), seen(0.3, rng=0.35))
-    assert cmd.kind == "reached" and v.state == "reached"
-
-
-def test_vision_recentres_with_hysteresis():
-    v = VisionNavigator(cfg(drift_stop_px=60, drift_resume_px=40))
-    assert v.update(0.0, Pose2D(), seen(0.0, offset=60.0, rng=2.0)).linear > 0
-    assert v.update(0.1, Pose2D(), seen(0.1, offset=61.0, rng=2.0)).linear == 0.0
-    assert v.update(0.2, Pose2D(), seen(0.2, offset=41.0, rng=2.0)).linear == 0.0
-    assert v.update(0.3, Pose2D(), seen(0.3, offset=40.0, rng=2.0)).linear > 0
-
-
-def test_vision_reactive_stop_ignores_the_target_and_gives_up_when_blocked():
-    c = cfg(reactive_stop_dist=0.4, vision_blocked_timeout=5.0)
-    v = VisionNavigator(c)
-    assert v.update(0.0, Pose2D(), seen(0.0, rng=0.45), clearance=0.38).kind == "drive", \
-        "the obstacle at the target's range is the target"
-    cmd = v.update(0.1, Pose2D(), seen(0.1, rng=2.0), clearance=0.39)
-    assert cmd.kind == "stop" and v.state == "blocked"
-    assert v.update(5.0, Pose2D(), seen(5.0, rng=2.0), clearance=0.39).kind == "stop"
-    cmd = v.update(5.1, Pose2D(), seen(5.1, rng=2.0), clearance=0.39)
-    assert cmd.kind == "failed" and cmd.cause is Cause.BLOCKED
-    v2 = VisionNavigator(c)
-    v2.update(0.0, Pose2D(), seen(0.0, rng=2.0), clearance=0.3)
-    assert v2.update(1.0, Pose2D(), seen(1.0, rng=2.0), clearance=1.0).kind == "drive" and v2.state == "driving"
-
-
-def test_vision_lost_target_returns_to_scanning():
-    v = VisionNavigator(cfg(target_lost_timeout=3.0))
-    v.update(0.0, Pose2D(), seen(0.0, rng=2.0))
-    assert v.update(3.0, Pose2D(), None).linear > 0
-    cmd = v.update(3.01, Pose2D(), None)
-    assert v.state == "scanning" and cmd.angular > 0 and cmd.linear == 0.0
+# vision mode: tests/navigation/test_vision.py
 
 
 # -- reactive check ---------------------------------------------------------------------
