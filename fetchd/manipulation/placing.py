@@ -28,6 +28,8 @@ from .outcome import Cause, Result
 
 #: yaws tried for a place when the grasp's own yaw has no descent, radians
 PLACE_YAWS = (0.0, math.pi / 4, -math.pi / 4, math.pi / 2 - 1e-6, -math.pi / 2)
+#: the shortest descent a place arrives by (m), when the arm cannot start higher above the point
+PLACE_MIN_RISE = 0.02
 #: a bin's opening is this far behind its tag (the tag is on the face towards the robot), m
 BIN_BEHIND_TAG = 0.08
 
@@ -73,16 +75,19 @@ class PlacePhases:
                          f"{desired:.3f} m or up to 0.3 m below it; move the base nearer first")
 
     def _place_line(self, job: ManipJob):
+        """The descent onto the place point: from ``pregrasp_height`` above it, or — where the arm
+        cannot reach that high so far out (a drop into a bin at the edge of the workspace) — from
+        a shorter height; a drop needs no long descent, only to arrive from above."""
         x, y, z = job.place_point
-        top = (x, y, z + self.cfg.pregrasp_height)
         held_yaw = ((self.holding or {}).get("plan") or {}).get("yaw")
         yaws = ((held_yaw,) if held_yaw is not None else ()) + PLACE_YAWS
         last = None
-        for yaw in yaws:
-            try:
-                return self.ik.straight_line(top, (x, y, z), yaw, self.cfg.descent_steps)
-            except Unreachable as exc:
-                last = exc
+        for rise in (self.cfg.pregrasp_height, self.cfg.pregrasp_height / 2, PLACE_MIN_RISE):
+            for yaw in yaws:
+                try:
+                    return self.ik.straight_line((x, y, z + rise), (x, y, z), yaw, self.cfg.descent_steps)
+                except Unreachable as exc:
+                    last = exc
         raise PlaceError(f"place: no top-down descent to ({x:.3f}, {y:.3f}, {z:.3f}): {last}")
 
     def _grip(self) -> float | None:

@@ -36,7 +36,7 @@ def test_a_failing_check_fails_the_run(tmp_path):
 
 
 @pytest.mark.parametrize("args,message", [
-    (["warp_drive"], "unknown driver 'warp_drive'; known drivers: fake, sim"),
+    (["warp_drive"], "unknown driver 'warp_drive'; known drivers: can, dynamixel, fake, hil, realsense, sim"),
     (["fake", "--set", "fake.no_such_key=1"], "unknown key 'fake.no_such_key'"),
     (["fake", "--set", "nonsense"], "expected SECTION.KEY=VALUE"),
 ])
