@@ -93,13 +93,18 @@ def _demo_config(out: Path, args: argparse.Namespace) -> str:
         cfg["tags"]["destinations"] = DEMO_BINS
     model = args.model or cfg["perception"]["model"] or (str(find_model()) if find_model() else "")
     cfg["perception"]["model"] = str(Path(model).resolve()) if model else ""
+    if not model and not args.config:
+        # ground truth needs no detail to detect: a quarter of the pixels renders 4x faster, which
+        # keeps the whole fetch to a minute or two (the re-centring thresholds keep their angles)
+        cfg["sim"]["camera_width"], cfg["sim"]["camera_height"] = 320, 240
+        nav = cfg["navigation"]
+        nav["drift_stop_px"], nav["drift_resume_px"] = nav["drift_stop_px"] // 2, nav["drift_resume_px"] // 2
     path = out / "demo.toml"
     path.write_text(config_mod.to_toml(cfg, with_docs=False))
     return str(path)
 
 
 def _fetch(client, socket_path: str, args: argparse.Namespace) -> bool:
-    from ..daemon.client import connect
     status = client.call("status")
     detector = status.get("perception", {}).get("detector") or {}
     backend = str(detector.get("backend", ""))
@@ -109,42 +114,44 @@ def _fetch(client, socket_path: str, args: argparse.Namespace) -> bool:
     else:
         _say(f"detector: {backend}" + (f" ({detector.get('note')})" if detector.get("note") else ""))
     truth0 = client.call("sim_truth")
-    with connect(socket_path, timeout=60.0) as events:
-        events.subscribe(["mission", "fault", "estop"])
-        if args.wav:
-            started = client.call("listen", {"wav": str(Path(args.wav).resolve())})
-            _say(f"heard: {started['transcript']['text']!r}")
-        elif args.object:
-            started = client.call("fetch", {"object": args.object, "to": args.to})
-        else:
-            started = client.call("command", {"text": args.say or DEFAULT_SAY})
-        job = started["job"]
-        _say(f"job {job}: {started['says']} ({args.world}, {args.nav} mode)")
-        t0 = time.monotonic()
-        outcome = None
-        while outcome is None:
-            if time.monotonic() - t0 > MISSION_TIMEOUT:
-                client.call("cancel", {"reason": "demo timeout"})
-                _say(f"gave up after {MISSION_TIMEOUT:.0f} s")
-                return False
-            try:
-                ev = events.next_event(timeout=10.0)
-            except TimeoutError:
-                continue
-            if ev["kind"] in ("fault", "estop"):
-                _say(f"{ev['kind']}: {ev.get('reason')}")
-            elif ev.get("job") == job and ev.get("phase"):
-                why = (ev.get("detail") or {}).get("why", "")
-                _say(f"t={time.monotonic() - t0:6.1f}s  {ev['phase']:<13} {why}")
-                outcome = ev.get("outcome")
-            elif ev.get("job") == job and ev.get("state") == "recovery":
-                _say(f"   recovery: {ev.get('recovery')} ({ev.get('detail', '')})")
-        report = None
+    # one connection for calls and events: a subscribed one is never closed as idle, and the
+    # mission takes minutes
+    events = client
+    events.subscribe(["mission", "fault", "estop"])
+    if args.wav:
+        started = client.call("listen", {"wav": str(Path(args.wav).resolve())})
+        _say(f"heard: {started['transcript']['text']!r}")
+    elif args.object:
+        started = client.call("fetch", {"object": args.object, "to": args.to})
+    else:
+        started = client.call("command", {"text": args.say or DEFAULT_SAY})
+    job = started["job"]
+    _say(f"job {job}: {started['says']} ({args.world}, {args.nav} mode)")
+    t0 = time.monotonic()
+    outcome = None
+    while outcome is None:
+        if time.monotonic() - t0 > MISSION_TIMEOUT:
+            client.call("cancel", {"reason": "demo timeout"})
+            _say(f"gave up after {MISSION_TIMEOUT:.0f} s")
+            return False
         try:
             ev = events.next_event(timeout=10.0)
-            report = ev.get("report") if ev.get("state") == "report" else None
         except TimeoutError:
-            pass
+            continue
+        if ev["kind"] in ("fault", "estop"):
+            _say(f"{ev['kind']}: {ev.get('reason')}")
+        elif ev.get("job") == job and ev.get("phase"):
+            why = (ev.get("detail") or {}).get("why", "")
+            _say(f"t={time.monotonic() - t0:6.1f}s  {ev['phase']:<13} {why}")
+            outcome = ev.get("outcome")
+        elif ev.get("job") == job and ev.get("state") == "recovery":
+            _say(f"   recovery: {ev.get('recovery')} ({ev.get('detail', '')})")
+    report = None
+    try:
+        ev = events.next_event(timeout=10.0)
+        report = ev.get("report") if ev.get("state") == "report" else None
+    except TimeoutError:
+        pass
     _say(f"mission {outcome['result']} ({outcome['cause']}): {outcome['reason']}")
     delivered = _check_delivery(client, started["command"], truth0)
     if report:
@@ -159,37 +166,12 @@ def _fetch(client, socket_path: str, args: argparse.Namespace) -> bool:
 
 
 def _check_delivery(client, command: dict, truth0: dict) -> bool:
-    """The delivery judged on ground truth: where the object is now, and that it was let go."""
-    truth = client.call("sim_truth")
-    cls = command["object"]
-    dest = command["destination"]
-    held = truth.get("held")
-    start = truth0["robot"]
-    objs = [o for o in truth["objects"] if o["class"] == cls]
-    moved = [o for o in objs if not any(math.hypot(o["x"] - a["x"], o["y"] - a["y"]) < 0.05
-                                        for a in truth0["objects"] if a["name"] == o["name"])]
-    if not moved:
-        _say(f"ground truth: no {cls} has moved" + (f" (held: {held})" if held else ""))
-        return False
-    o = moved[0]
-    if dest["kind"] == "home":
-        d = math.hypot(o["x"] - start["x"], o["y"] - start["y"])
-        ok = d <= 1.0 and not held
-        _say(f"ground truth: {o['name']} is {d:.2f} m from where the command was given"
-             f"{'' if not held else ', still held'} -> {'delivered' if ok else 'NOT delivered'}")
-    elif dest["kind"] == "tag":
-        bins = [b for b in truth["bins"] if b["tag_id"] == dest["id"]]
-        d = min((math.hypot(o["x"] - b["x"], o["y"] - b["y"]) for b in bins), default=math.inf)
-        ok = d <= 0.25 and not held
-        _say(f"ground truth: {o['name']} is {d:.2f} m from the centre of tag {dest['id']}'s bin "
-             f"-> {'delivered' if ok else 'NOT delivered'}")
-    else:
-        people = [p for p in truth["people"] if p["face"].casefold() == dest["name"].casefold()]
-        d = min((math.hypot(o["x"] - p["x"], o["y"] - p["y"]) for p in people), default=math.inf)
-        ok = d <= 1.2 and not held
-        _say(f"ground truth: {o['name']} is {d:.2f} m from {dest['name']} -> "
-             f"{'handed over' if ok else 'NOT handed over'}")
-    return ok
+    """The delivery judged on ground truth (:mod:`fetchd.testing.delivery`): where the object is
+    now, and that it was let go."""
+    from ..testing.delivery import judge_delivery
+    verdict = judge_delivery(command, truth0, client.call("sim_truth"))
+    _say(f"ground truth: {verdict.verdict}")
+    return verdict.delivered
 
 
 def _drive(client) -> bool:
