@@ -1,6 +1,8 @@
 """Planar rigid-body algebra on :class:`~fetchd.drivers.types.Pose2D`: compose, invert, relate, apply.
 
-Why a module: the localiser chains frames constantly (map <- keyframe <- robot,
+The algebra itself is :class:`~fetchd.drivers.types.Pose2D`'s (``compose``,
+``inverse``, ``relative_to``); these functions name it the way the localiser's
+formulas read. Why a module: the localiser chains frames constantly (map <- keyframe <- robot,
 map <- odom), and one written-out convention keeps every caller from
 re-deriving it. ``compose(a, b)`` is ``a ∘ b`` (``b`` expressed in ``a``'s
 frame); ``between(a, b)`` is ``a⁻¹ ∘ b``, the pose of ``b`` seen from ``a``.
@@ -13,26 +15,24 @@ import math
 
 import numpy as np
 
-from ..drivers.types import Pose2D, wrap_angle
+from ..drivers.types import Pose2D
 
 IDENTITY = Pose2D(0.0, 0.0, 0.0)
 
 
 def compose(a: Pose2D, b: Pose2D) -> Pose2D:
     """``a ∘ b``: the pose ``b`` (given in ``a``'s frame) in ``a``'s parent frame."""
-    c, s = math.cos(a.theta), math.sin(a.theta)
-    return Pose2D(a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y, wrap_angle(a.theta + b.theta))
+    return a.compose(b)
 
 
 def inverse(a: Pose2D) -> Pose2D:
     """``a⁻¹``: the parent frame seen from ``a``."""
-    c, s = math.cos(a.theta), math.sin(a.theta)
-    return Pose2D(-c * a.x - s * a.y, s * a.x - c * a.y, wrap_angle(-a.theta))
+    return a.inverse()
 
 
 def between(a: Pose2D, b: Pose2D) -> Pose2D:
     """``a⁻¹ ∘ b``: ``b`` in ``a``'s frame (the relative motion from ``a`` to ``b``)."""
-    return compose(inverse(a), b)
+    return b.relative_to(a)
 
 
 def transform_points(pose: Pose2D, points: np.ndarray) -> np.ndarray:
