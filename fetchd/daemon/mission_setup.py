@@ -49,6 +49,8 @@ def _voice(config: Mapping[str, Any]) -> Callable[[str], None]:
 
 
 def _ears(config: Mapping[str, Any]):
+    """vocabulary -> :class:`~fetchd.speech.listen.Listener`, rebuilt only when the vocabulary
+    changes (the offline recogniser's grammar is made from it); None without the speech extra."""
     try:
         import pocketsphinx  # noqa: F401  (the default backend's package)
     except ImportError:
@@ -56,5 +58,14 @@ def _ears(config: Mapping[str, Any]):
             log.info("listening is off: pocketsphinx is not installed (the 'speech' extra); "
                      "fetch and command still work")
             return None
-    from ..mission.listening import Listener
-    return Listener(config)
+    from ..speech.listen import Listener
+    cache: dict = {}
+
+    def listener(vocab):
+        if cache.get("vocab") != vocab:
+            old = cache.get("listener")
+            if old is not None:
+                old.close()
+            cache.update(vocab=vocab, listener=Listener(config, vocab))
+        return cache["listener"]
+    return listener

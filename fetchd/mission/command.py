@@ -234,8 +234,10 @@ class Command:
             elif (b := vocab.bin_named(dest.name)) is not None:
                 dest = Destination.tag(b.id, b.name)
             else:
+                # a bare name may have been meant as a bin ("fetch X --to 'kitchen bin'"): say both
+                bins = f"; nor is there a bin called that (bins: {vocab.describe_bins()})" if vocab.bins else ""
                 raise ParseError(ErrorCode.UNKNOWN_PERSON, f"I do not know anyone called {safe_repr(dest.name)}; "
-                                 f"I know: {vocab.describe_people()}")
+                                 f"I know: {vocab.describe_people()}{bins}")
         elif dest.kind is DestinationKind.TAG:
             if not vocab.tag_id_valid(dest.id):
                 raise ParseError(ErrorCode.BAD_TAG, f"there is no tag {dest.id}: tag ids run from 0 to "

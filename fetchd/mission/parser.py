@@ -35,7 +35,7 @@ _STOP = set(_ARTICLES) | {
     "please", "could", "can", "would", "will", "you", "kindly", "now", "quickly", "robot", "hey",
     "it", "them", "him", "her", "us", "me", "up", "over", "there", "here", "home", "back", "and",
     "then", "again", "thanks", "thank", "to", "too", "two", "for", "four", "in", "into", "inside",
-    "on", "onto", "at", "of", "with", "from", "off", "i", "want", "need", "like", "go", "and",
+    "on", "onto", "at", "of", "with", "from", "off", "i", "want", "need", "like", "go",
     "number", "right", "away", "just", "also", "let", "lets", "s",
 }
 _TO = ("to", "too", "two")            # one sound, three spellings

@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import collections
 import logging
+import math
 import queue
 import threading
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from ..errors import CommandRejected
+from ..errors import CommandRejected, FetchdError
 from . import inputs as I
 from . import machine
 from .command import Command, Destination, ParseError
@@ -43,7 +44,7 @@ class MissionRunner:
 
     def __init__(self, config: Mapping[str, Any], robot, navigator, manipulator, perception, events,
                  state_dir: str | Path, vocabulary: Callable[[], Any], say: Callable[[str], None],
-                 listener=None) -> None:
+                 listener: Callable[[Any], Any] | None = None) -> None:
         self.config = config
         self.robot = robot
         self.navigator = navigator
@@ -89,33 +90,51 @@ class MissionRunner:
         ``tag:ID`` or a bin's name."""
         vocab = self.vocabulary()
         try:
-            cmd = Command.fetch(obj, destination_from_text(to, vocab)).validate(vocab)
+            cmd = Command.fetch(obj, Destination.from_text(to or "")).validate(vocab)
         except ParseError as exc:
             raise CommandRejected(f"fetch refused ({exc.code.value}): {exc}") from None
         return self.submit(cmd, source="fetch")
 
     def command(self, text: str) -> dict:
         """``command {text}``: the words a person would say, parsed and validated."""
-        from .parser import RuleParser
         vocab = self.vocabulary()
-        try:
-            cmd = RuleParser(vocab).parse(text).validate(vocab)
-        except ParseError as exc:
-            raise CommandRejected(f"command refused ({exc.code.value}): {exc}") from None
-        return self.submit(cmd, source="text", transcript=text)
+        heard = self._listener(vocab, typed=True).text(text)
+        return self._accept(heard, vocab, source="text", transcript=text)
 
     def listen(self, seconds: float | None = None, wav: str | None = None) -> dict:
         """Record (or read a WAV), transcribe, parse and validate; then as :meth:`command`."""
-        if self.listener is None:
-            raise CommandRejected("listening is off: no speech backend (install the 'speech' extra)")
+        if seconds is not None and not (isinstance(seconds, (int, float)) and math.isfinite(seconds)
+                                        and 0.5 <= seconds <= 60):
+            raise CommandRejected(f"listen seconds {seconds!r}: must be between 0.5 and 60")
+        if wav is not None and not Path(wav).is_file():
+            raise CommandRejected(f"no such WAV file: {wav}")
         vocab = self.vocabulary()
-        heard = self.listener.hear(vocab, seconds=seconds, wav=wav)
-        from .parser import RuleParser
+        listener = self._listener(vocab, typed=False)
         try:
-            cmd = RuleParser(vocab).parse(heard.text, heard.confidence).validate(vocab)
+            heard = listener.wav(wav) if wav is not None else listener.microphone(seconds)
+        except FetchdError as exc:          # no microphone, an unreadable WAV, a backend failure
+            raise CommandRejected(f"listen failed: {exc}") from None
+        out = self._accept(heard, vocab, source="voice", transcript=heard.text)
+        return {**out, "transcript": heard.transcript.to_dict() if heard.transcript else None}
+
+    def _listener(self, vocab, typed: bool):
+        if self.listener is None:
+            if typed:       # typing needs no recogniser: the offline parser alone
+                from ..speech.listen import Listener
+                return Listener(self.config, vocab)
+            raise CommandRejected("listening is off: no speech backend (install the 'speech' extra)")
+        return self.listener(vocab)
+
+    def _accept(self, heard, vocab, source: str, transcript: str | None) -> dict:
+        if heard.error is not None:
+            exc = heard.error
+            said = f"heard {heard.text!r}: " if source == "voice" else ""
+            raise CommandRejected(f"{said}command refused ({exc.code.value}): {exc}")
+        try:
+            cmd = heard.command.validate(vocab)
         except ParseError as exc:
-            raise CommandRejected(f"heard {heard.text!r}: refused ({exc.code.value}): {exc}") from None
-        return {**self.submit(cmd, source="voice", transcript=heard.text), "transcript": heard.to_dict()}
+            raise CommandRejected(f"command refused ({exc.code.value}): {exc}") from None
+        return self.submit(cmd, source=source, transcript=transcript)
 
     def submit(self, cmd: Command, source: str, transcript: str | None = None) -> dict:
         """Journal ``cmd`` as a job and run it now, or queue it behind the running one."""
@@ -124,8 +143,9 @@ class MissionRunner:
             if busy and len(self._pending) >= self.queue_size:
                 raise CommandRejected(f"the mission queue is full ({self.queue_size} waiting, "
                                       "mission.queue_size); cancel one or wait")
-            job = self.journal.start_job({**cmd.to_dict(), "source": source, "transcript": transcript},
-                                         created=self.clock.now())
+            # created/finished are wall time (the journal's default): the mission clock is the
+            # sim's in the simulator, meaningless as a date in `fetchctl jobs`
+            job = self.journal.start_job({**cmd.to_dict(), "source": source, "transcript": transcript})
             self._pending.append((job, cmd))
         self._inputs.put(("wake",))
         log.info("mission: job %d accepted (%s): %s", job, source, cmd.describe())
@@ -139,8 +159,7 @@ class MissionRunner:
             self._pending.clear()
         for job in dropped:
             self.journal.finish(job, {"result": "cancelled", "cause": "cancelled",
-                                      "reason": "cancelled while queued", "phase": "LISTEN"},
-                                finished=self.clock.now())
+                                      "reason": "cancelled while queued", "phase": "LISTEN"})
         self._inputs.put(I.Cancel(reason))
         return {"cancelled_queued": dropped, **self.status()}
 
@@ -233,22 +252,3 @@ class MissionRunner:
             self.events.publish("mission", state="report", job=job, report=str(path))
         except Exception:
             log.exception("could not write the report of mission job %d", job)
-
-
-def destination_from_text(to: str | None, vocab) -> Destination:
-    """``to`` as a user gives it: empty/home/me/back, ``person:NAME``, ``tag:ID``, a bin's name or a name."""
-    text = (to or "").strip()
-    low = text.casefold()
-    if low in ("", "home", "me", "back", "here"):
-        return Destination.home()
-    if low.startswith("person:"):
-        return Destination.person(text.split(":", 1)[1].strip())
-    if low.startswith(("tag:", "tag ")):
-        num = text[4:].strip()
-        if not num.isdigit():
-            raise ParseError("BAD_TAG", f"{text!r}: a tag destination is tag:ID with a whole number id")
-        return Destination.tag(int(num))
-    b = vocab.bin_named(text)
-    if b is not None:
-        return Destination.tag(b.id, b.name)
-    return Destination.person(text)
