@@ -65,43 +65,58 @@ def _tags(config: Mapping[str, Any]):
 def _faces(config: Mapping[str, Any], drivers: DriverSet):
     """The face recogniser, or None when face_recognition is missing.
 
-    It is built even when nobody is enrolled yet, so that a person enrolled into
-    the running daemon's face set (``fetchctl faces add``) is recognised without
-    a restart. In a simulated world whose driver knows its people's faces, and
+    With nobody enrolled yet it is a :class:`~fetchd.perception.face_watch.LazyFaceRecogniser`
+    that starts the real one when a person is enrolled into the running daemon's
+    face set (``fetchctl faces add``), without a restart and without dlib's
+    seconds of import at every start. In a simulated world whose driver knows its people's faces, and
     with ``faces.sim_enrol`` on, those people are enrolled in a sim face set in
     the state directory, recognised beside the user's own set — and the log says so.
     """
+    import importlib.util
     from pathlib import Path
+
+    from ..perception.face_store import FaceStore
+    if importlib.util.find_spec("face_recognition") is None:
+        log.warning("face recognition is off: face_recognition is not installed (the 'faces' extra)")
+        return None
+    photos: dict = {}
+    if config["faces"].get("sim_enrol", True):
+        for provider in drivers.providers.values():
+            photos.update(provider.known_faces())
+    own = FaceStore(config["faces"]["dir"])
+    if not photos and not any(own.people().values()):
+        # nobody to recognise: do not pay dlib's seconds of import until somebody is enrolled
+        log.info("face recognition: nobody enrolled yet in %s (add people with `fetchctl faces add "
+                 "NAME IMAGE`; the running daemon picks them up)", config["faces"]["dir"])
+        from ..perception.face_watch import LazyFaceRecogniser
+        return LazyFaceRecogniser(lambda: _recogniser(config, []), [own])
     try:
-        from ..perception.faces import DlibFaceEncoder, FaceRecogniser
+        from ..perception.faces import DlibFaceEncoder
         encoder = DlibFaceEncoder.from_config(config["faces"])
     except (FetchdError, ImportError) as exc:
         log.warning("face recognition is off: %s", exc)
         return None
     extra = []
-    if config["faces"].get("sim_enrol", True):
-        photos: dict = {}
-        for provider in drivers.providers.values():
-            photos.update(provider.known_faces())
-        if photos:
-            sim_dir = Path(config["daemon"]["state_dir"]) / "sim-faces"
-            try:
-                _enrol_sim_faces(sim_dir, photos, encoder)
-                extra.append(str(sim_dir))
-                log.warning("face recognition: the simulated world's people (%s) are enrolled in the "
-                            "sim face set %s (faces.sim_enrol); your own set is %s",
-                            ", ".join(sorted(photos)), sim_dir, config["faces"]["dir"])
-            except (FetchdError, OSError) as exc:
-                log.warning("could not enrol the simulated world's people: %s", exc)
+    if photos:
+        sim_dir = Path(config["daemon"]["state_dir"]) / "sim-faces"
+        try:
+            _enrol_sim_faces(sim_dir, photos, encoder)
+            extra.append(str(sim_dir))
+            log.warning("face recognition: the simulated world's people (%s) are enrolled in the "
+                        "sim face set %s (faces.sim_enrol); your own set is %s",
+                        ", ".join(sorted(photos)), sim_dir, config["faces"]["dir"])
+        except (FetchdError, OSError) as exc:
+            log.warning("could not enrol the simulated world's people: %s", exc)
     try:
-        recogniser = FaceRecogniser.from_config(config, extra_dirs=extra)
+        return _recogniser(config, extra)
     except (FetchdError, OSError) as exc:
         log.warning("face recognition is off: %s", exc)
         return None
-    if not recogniser.known.names:
-        log.info("face recognition: nobody enrolled yet in %s (add people with `fetchctl faces add "
-                 "NAME IMAGE`; the running daemon picks them up)", config["faces"]["dir"])
-    return recogniser
+
+
+def _recogniser(config: Mapping[str, Any], extra_dirs):
+    from ..perception.faces import FaceRecogniser
+    return FaceRecogniser.from_config(config, extra_dirs=extra_dirs)
 
 
 def _enrol_sim_faces(sim_dir, photos: Mapping[str, Any], encoder) -> None:

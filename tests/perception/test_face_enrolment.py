@@ -96,3 +96,26 @@ def test_the_simulated_worlds_people_are_enrolled_by_default(tmp_path, caplog):
     off = config_mod.load(overrides={"faces": {"dir": str(tmp_path / "mine"), "sim_enrol": False},
                                      "daemon": {"state_dir": str(tmp_path / "state2")}})
     assert _faces(off, drivers).known.names == []
+
+
+def test_with_nobody_enrolled_the_recogniser_starts_only_when_someone_is(tmp_path):
+    """No dlib at start-up for an empty face set: the stand-in looks at the listing every WATCH_S
+    of frame time and builds the real recogniser once a photo is there."""
+    from fetchd.perception.face_store import KnownFaces
+    from fetchd.perception.face_watch import WATCH_S, LazyFaceRecogniser
+    built = []
+
+    class Real:
+        known = KnownFaces(["astronaut"], np.zeros((1, 128)))
+
+        def process(self, frame, people=()):
+            return ["seen"]
+
+    lazy = LazyFaceRecogniser(lambda: built.append(1) or Real(), [FaceStore(tmp_path / "set")])
+    frame = _frame(np.zeros((48, 64, 3), np.uint8), 10.0)
+    assert lazy.process(frame) is None and not lazy.started and lazy.known.names == []
+    (tmp_path / "set" / "astronaut").mkdir(parents=True)
+    _save(tmp_path / "set" / "astronaut" / "a.png", np.zeros((20, 20, 3), np.uint8))
+    assert lazy.process(_frame(frame.color, 10.0 + WATCH_S / 2)) is None      # not looked again yet
+    assert lazy.process(_frame(frame.color, 10.0 + WATCH_S)) == ["seen"]
+    assert built == [1] and lazy.known.names == ["astronaut"]
