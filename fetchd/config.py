@@ -325,6 +325,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "command_duration": Field(0.3, number(0.02, 10.0), "duration (s) of each navigation drive command; renewed every update"),
         "reactive_stop_dist": Field(0.3, number(0.0, 10.0), "stop and replan when an obstacle in the forward corridor is nearer than this (m)"),
         "reactive_corridor_margin": Field(0.02, number(0.0, 5.0), "the forward corridor is the robot's width plus this margin each side (m)"),
+        "stall_time": Field(4.0, number(0.0, 600.0), "mapped mode: driving commanded this long (s) while the pose moves less than "
+                            "stall_distance and turns less than stall_angle_deg is a stall (wedged on a door frame or a "
+                            "chair leg the reactive check does not see): back up and replan (0: off)"),
+        "stall_distance": Field(0.05, number(0.0, 10.0), "... moving less than this (m) in stall_time"),
+        "stall_angle_deg": Field(5.0, number(0.0, 360.0), "... and turning less than this (degrees)"),
         "standoff": Field(0.35, number(0.0, 10.0), "approach stops when the target is within this distance (m)"),
         "person_standoff": Field(0.8, number(0.0, 10.0), "approaching a person (found by face) stops within this distance (m): a hand-over distance"),
         "standoff_margin": Field(0.03, number(0.0, 1.0), "the approach aims this much inside the standoff (m), so estimation error still ends within it"),
@@ -451,6 +456,20 @@ def _check_cross(cfg: Mapping[str, Any], source: str) -> None:
         raise ConfigError(
             f"{source}: control.command_timeout = {cfg['control']['command_timeout']!r}: must be at "
             f"least one loop period ({period:.3f} s)")
+
+
+def parse_override(text: str) -> dict[str, dict[str, Any]]:
+    """``"sim.camera_width=160"`` -> ``{"sim": {"camera_width": 160}}``: one ``--set`` on a command
+    line, the value in TOML syntax (a bare word is a string); ValueError says the form."""
+    key, sep, raw = text.partition("=")
+    section, dot, name = key.strip().partition(".")
+    if not (sep and dot and section and name):
+        raise ValueError(f"config override {text!r}: expected SECTION.KEY=VALUE")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return {section: {name: value}}
 
 
 def load(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> dict:

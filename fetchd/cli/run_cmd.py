@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import queue
 import signal
 import sys
@@ -106,7 +107,27 @@ def run(args: argparse.Namespace) -> int:
             break
     finally:
         daemon.shutdown()
+    _exit_now(return_code)
     return return_code
+
+
+def _exit_now(code: int) -> None:
+    """End the process without the interpreter's teardown, once the daemon has shut down.
+
+    Everything the daemon holds — drivers, sockets, the journal, the instance lock —
+    is released by :meth:`~fetchd.daemon.app.Daemon.shutdown` itself. What the
+    teardown would add is the destruction of native libraries' globals (gtsam,
+    dlib, onnxruntime, numba, OpenCV): seconds on a loaded machine, against
+    systemd's stop budget, and the place where native libraries with threads of
+    their own abort the process (``terminate called without an active exception``).
+    """
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def _check_args(p: argparse.ArgumentParser) -> None:

@@ -13,11 +13,11 @@ error when pytest starts -- one message, not forty failing tests.
 
 from __future__ import annotations
 
-import tomllib
 from typing import Any
 
 import pytest
 
+from ..config import parse_override
 from ..errors import FetchdError
 from .driver_rig import registered_rig
 
@@ -34,19 +34,6 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     group.addoption("--fetchd-realtime", action="store_true",
                     help="run a driver that imposes no clock on the host's monotonic clock "
                          "(real devices) instead of a manual clock")
-
-
-def parse_override(text: str) -> dict[str, dict[str, Any]]:
-    """``"sim.camera_width=160"`` → ``{"sim": {"camera_width": 160}}`` (bare words are strings)."""
-    key, sep, raw = text.partition("=")
-    section, dot, name = key.strip().partition(".")
-    if not (sep and dot and section and name):
-        raise ValueError(f"config override {text!r}: expected SECTION.KEY=VALUE")
-    try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw.strip()
-    return {section: {name: value}}
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from fetchd.testing.pytest_plugin import parse_override
+from fetchd.config import parse_override
 
 #: two checks are enough to show the runner works; the whole suite runs in test_fake_conformance
 FEW = ["-k", "base_drives_one_metre or test_health_ok_when_healthy"]

@@ -32,7 +32,8 @@ import logging
 import threading
 import time
 from dataclasses import dataclass
-from typing import Iterable, Mapping
+import contextlib
+from typing import Callable, ContextManager, Iterable, Mapping
 
 from dynamixel_sdk import (COMM_RX_TIMEOUT, COMM_SUCCESS, GroupSyncRead, GroupSyncWrite,
                            PacketHandler)
@@ -81,8 +82,12 @@ class BusTiming:
 class DynamixelBus:
     """The port, the SDK objects and the I/O thread; devices attach and detach their servos."""
 
-    def __init__(self, port: str, baudrate: int, clock: Clock, timing: BusTiming = BusTiming()) -> None:
+    def __init__(self, port: str, baudrate: int, clock: Clock, timing: BusTiming = BusTiming(),
+                 tick_guard: Callable[[], ContextManager] | None = None) -> None:
         self.port_name = port
+        #: entered around each I/O tick; a harness whose emulator shares this process uses it to keep
+        #: ticks apart from work that would starve the emulator's replies (default: nothing)
+        self.tick_guard = tick_guard or contextlib.nullcontext
         self.baudrate = baudrate
         self.clock = clock
         self.timing = timing
@@ -210,6 +215,11 @@ class DynamixelBus:
         with self._lifecycle:
             self._shut_down()
 
+    def wake(self) -> None:
+        """Start the next I/O tick now instead of at the paced time (a lockstep harness keeping
+        the bus in step with simulated time). Never touches the wire itself; never raises."""
+        self._wake.set()
+
     def wait_ticks(self, n: int = 1, timeout: float = 5.0) -> bool:
         """Block until ``n`` more I/O ticks have completed (False if ``timeout`` s of real time pass).
 
@@ -263,7 +273,8 @@ class DynamixelBus:
             try:
                 with self._io:
                     if self._running:
-                        self._tick()
+                        with self.tick_guard():
+                            self._tick()
             except Exception:
                 self.stats.thread_errors += 1
                 log.exception("dynamixel: I/O tick failed")

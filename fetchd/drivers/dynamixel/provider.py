@@ -79,6 +79,8 @@ class DynamixelProvider(DriverProvider):
         self.head_limits = {"pan": servo_limit(head.pan.limit), "tilt": servo_limit(head.tilt.limit)}
         self.timing = BusTiming(rate_hz=s.rate_hz, reply_timeout=s.read_timeout, stale_after=s.stale_after)
         self._bus: DynamixelBus | None = None
+        #: passed to the bus (``DynamixelBus.tick_guard``); the hardware-in-the-loop harness sets it
+        self.tick_guard = None
 
     def description(self, base: RobotDescription) -> RobotDescription:
         """``base`` with the joint speeds the servos are set up to run at."""
@@ -90,7 +92,8 @@ class DynamixelProvider(DriverProvider):
     def bus(self, clock: Clock) -> DynamixelBus:
         """The one bus both devices share, stamping on ``clock`` (the first one it was given)."""
         if self._bus is None:
-            self._bus = DynamixelBus(self.settings.port, self.settings.baudrate, clock, self.timing)
+            self._bus = DynamixelBus(self.settings.port, self.settings.baudrate, clock, self.timing,
+                                     self.tick_guard)
         elif self._bus.clock is not clock:
             raise ValueError("the dynamixel arm and head share one bus and must share one clock")
         return self._bus
