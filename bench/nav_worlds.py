@@ -19,7 +19,7 @@ renderer, and the map casts the same number of rays either way).
 
     .venv/bin/python bench/nav_worlds.py [--seeds 1-20] [--modes mapped vision] [--knobs off on]
                                          [--sim-timeout 600] [--camera 320x240] [--model M]
-                                         [--no-home] [--set section.key=value ...]
+                                         [--no-home] [--set section.key=value ...] [--jobs N]
 """
 
 from __future__ import annotations
@@ -51,6 +51,10 @@ def main() -> int:
     ap.add_argument("--sim-timeout", type=float, default=600.0, help="per episode, seconds of sim time")
     ap.add_argument("--wall-timeout", type=float, default=1800.0, help="per episode, seconds (a safety net)")
     ap.add_argument("--camera", default="320x240", help="camera resolution WxH")
+    ap.add_argument("--notes", type=int, default=6,
+                    help="after a failure, print the navigator's last this many progress notes")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="episodes run at once, each in its own worker process (results print in order)")
     ap.add_argument("--model", default="", help="YOLO .onnx file (default: the sim's ground-truth detector)")
     args = ap.parse_args()
     try:
@@ -62,12 +66,11 @@ def main() -> int:
         extra = parse_sets(args.set)
     except ValueError as exc:
         ap.error(str(exc))
+    if args.jobs < 1:
+        ap.error(f"--jobs {args.jobs}: expected a positive number of worker processes")
     print(f"detector: {args.model or 'sim ground truth'}; camera {width}x{height}; budget "
           f"{args.sim_timeout:g} s of sim time per episode", flush=True)
-    rows = []
-    print(f"{'seed':>4} {'mode':7} {'knobs':5} {'target':10} {'result':8} {'cause':11} {'truth m':>7} "
-          f"{'sim s':>7} {'wall s':>7} {'driven m':>8} {'ATE m':>11} {'odom m':>11} {'home m':>7} "
-          f"{'unk m2':>6}  reason", flush=True)
+    tasks = []
     for knobs in args.knobs:
         for mode in args.modes:
             for seed in seeds:
@@ -80,17 +83,27 @@ def main() -> int:
                     {"drift_stop_px": round(60 * width / 640), "drift_resume_px": round(40 * width / 640)})
                 if args.model:
                     over["perception"] = {"model": args.model}
-                ep = run_episode(None, mode, over, wall_timeout=args.wall_timeout, sim_timeout=args.sim_timeout,
-                                 return_home=not args.no_home)
-                ok = ep.result == "reached" and ep.truth_distance <= 0.35 + 1e-9
-                home_ok = ok and (args.no_home or (ep.home == "reached" and ep.home_truth_distance <= 0.3))
-                rows.append((mode, knobs, ok, home_ok, ep))
-                status = ("ok" if home_ok else "ok-nohome") if ok else ep.result
-                print(f"{seed:4d} {mode:7} {knobs:5} {ep.target:10} {status:8} "
-                      f"{ep.cause or '-':11} {ep.truth_distance:7.2f} {ep.sim_time:7.1f} {ep.wall_time:7.1f} "
-                      f"{ep.driven:8.2f} {ep.ate_rmse:5.2f}/{ep.ate_max:5.2f} {ep.odom_rmse:5.2f}/{ep.odom_max:5.2f} "
-                      f"{ep.home_truth_distance:7.2f} {(ep.unknown_m2 if not ok else float('nan')):6.1f}  "
-                      f"{ep.reason[:60]}", flush=True)
+                tasks.append((seed, mode, knobs, over))
+    print(f"{'seed':>4} {'mode':7} {'knobs':5} {'target':10} {'result':8} {'cause':11} {'truth m':>7} "
+          f"{'sim s':>7} {'wall s':>7} {'driven m':>8} {'ATE m':>11} {'odom m':>11} {'home m':>7} "
+          f"{'unk m2':>6} {'loc ms':>9}  reason", flush=True)
+    rows = []
+    for (seed, mode, knobs, _), ep in zip(tasks, _episodes(tasks, args)):
+        ok = ep.result == "reached" and ep.truth_distance <= 0.35 + 1e-9
+        home_ok = ok and (args.no_home or (ep.home == "reached" and ep.home_truth_distance <= 0.3))
+        rows.append((mode, knobs, ok, home_ok, ep))
+        status = ("ok" if home_ok else "ok-nohome") if ok else ep.result
+        loc = ep.localisation or {}
+        print(f"{seed:4d} {mode:7} {knobs:5} {ep.target:10} {status:8} "
+              f"{ep.cause or '-':11} {ep.truth_distance:7.2f} {ep.sim_time:7.1f} {ep.wall_time:7.1f} "
+              f"{ep.driven:8.2f} {ep.ate_rmse:5.2f}/{ep.ate_max:5.2f} {ep.odom_rmse:5.2f}/{ep.odom_max:5.2f} "
+              f"{ep.home_truth_distance:7.2f} {(ep.unknown_m2 if not ok else float('nan')):6.1f} "
+              f"{_kf_ms(loc, 'p50'):4.1f}/{_kf_ms(loc, 'p95'):4.1f}  "
+              f"{ep.reason[:60]}{'' if not ok or home_ok else ' | home: ' + str(ep.home)}"
+              f"{'  map ' + ep.map if ep.map and not home_ok else ''}", flush=True)
+        if not home_ok and args.notes:
+            for t, job, note in ep.notes[-args.notes:]:
+                print(f"{'':6}{t:7.1f} s {job}: {note[:140]}", flush=True)
     print("\nsummary (success = reached within 0.35 m by ground truth, then home within 0.3 m by truth)")
     for knobs in args.knobs:
         for mode in args.modes:
@@ -103,15 +116,46 @@ def main() -> int:
             causes = collections.Counter(ep.cause or "short of the standoff" for ok, ep in eps if not ok)
             ates = [ep.ate_rmse for _, ep in eps if math.isfinite(ep.ate_rmse)]
             odos = [ep.odom_rmse for _, ep in eps if math.isfinite(ep.odom_rmse)]
-            kf = [ep.localisation.get("ms_p95", math.nan) for _, ep in eps if ep.localisation]
+            kf = [_kf_ms(ep.localisation, "p50") for _, ep in eps if ep.localisation]
+            kf95 = [_kf_ms(ep.localisation, "p95") for _, ep in eps if ep.localisation]
             unk = [ep.unknown_m2 for ok, ep in eps if not ok and math.isfinite(ep.unknown_m2)]
             print(f"  {mode:7} knobs {knobs:3}: {homed}/{len(eps)} reached and home; ATE RMSE mean "
-                  f"{mean(ates):.3f} m (odometry alone {mean(odos):.3f} m); localisation p95 "
-                  f"{mean(kf):.1f} ms/keyframe; failed searches left {mean(unk):.1f} m2 unknown")
+                  f"{mean(ates):.3f} m (odometry alone {mean(odos):.3f} m); localisation p50/p95 "
+                  f"{mean(kf):.1f}/{mean(kf95):.1f} ms/keyframe; failed searches left {mean(unk):.1f} m2 unknown")
             print(f"  {mode:7} knobs {knobs:3}: {len(wins)}/{len(eps)} reached; on success mean sim "
                   f"{mean([e.sim_time for e in wins]):.1f} s, driven {mean([e.driven for e in wins]):.1f} m"
                   + (f"; failures: {', '.join(f'{c} {n}' for c, n in causes.most_common())}" if causes else ""))
     return 0
+
+
+def _kf_ms(loc: dict | None, which: str) -> float:
+    """The localisation's time per keyframe (``p50``, ``p95``, ...) from its status, or NaN."""
+    return float(((loc or {}).get("ms_per_keyframe") or {}).get(which, math.nan))
+
+
+def _one(task, args):
+    """One episode (in a worker process with ``--jobs`` > 1)."""
+    _, mode, _, over = task
+    return run_episode(None, mode, over, wall_timeout=args.wall_timeout, sim_timeout=args.sim_timeout,
+                       return_home=not args.no_home)
+
+
+def _episodes(tasks, args):
+    """The tasks' episodes, in task order. With ``--jobs N`` each runs in a fresh worker process
+    (one episode per process: a pybullet world and a daemon's threads are not reused), N at once;
+    an episode's result does not depend on which worker ran it, only on its seed and config."""
+    if args.jobs == 1:
+        for task in tasks:
+            yield _one(task, args)
+        return
+    import concurrent.futures
+    import multiprocessing
+    with concurrent.futures.ProcessPoolExecutor(
+            max_workers=args.jobs, mp_context=multiprocessing.get_context("spawn"),
+            max_tasks_per_child=1) as pool:
+        futures = [pool.submit(_one, task, args) for task in tasks]
+        for future in futures:
+            yield future.result()
 
 
 def parse_seeds(items: list[str]) -> list[int]:

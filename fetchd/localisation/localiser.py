@@ -10,7 +10,7 @@ moved a keyframe's worth since the last one:
 
 1. predict the new keyframe's map pose by odometry from the last keyframe;
 2. match its scan against the likelihood field of the last ``submap_keyframes``
-   keyframes (map frame); a weak or empty scan is not matched and odometry
+   keyframes plus the older ones near its predicted pose (map frame); a weak or empty scan is not matched and odometry
    alone carries the pose; a degenerate one (a lone wall) is used only along
    what it constrains (its covariance is "unknown" along the wall); a match
    further from the prediction than ``match_gate`` standard deviations is
@@ -181,7 +181,7 @@ class Localiser:
         last = self._keyframes[-1]
         step = between(last.odom, odom)
         predicted = compose(last.pose, step)
-        match = self._match_recent(scan, predicted)
+        match = self._match_recent(scan, predicted, self._submap(predicted))
         accepted = match is not None and (match.ok or match.partial) and self._plausible(match, predicted, step)
         self._graph.add_node(key, match.pose if accepted else predicted)
         self._graph.add_between(key - 1, key, step, self._odometry_sigmas(step))
@@ -197,10 +197,10 @@ class Localiser:
         self._publish(keyframes, keyframes[-1], bump=loop is not None)
         return keyframes[-1], match, loop is not None
 
-    def _match_recent(self, scan: np.ndarray, predicted: Pose2D) -> ScanMatch | None:
-        """The scan matched against the recent submap, or None (counted) when there is too little to match."""
+    def _match_recent(self, scan: np.ndarray, predicted: Pose2D, submap: list[Keyframe]) -> ScanMatch | None:
+        """The scan matched against ``submap``, or None (counted) when there is too little to match."""
         s = self.settings
-        points, normals, planar = union(self._keyframes[-s.submap_keyframes:])
+        points, normals, planar = union(submap)
         if len(scan) < s.min_points or len(points) < s.min_points:
             self._count("unmatched")
             return None
@@ -209,6 +209,23 @@ class Localiser:
         match = match_scan(field, scan, predicted, self._match_cfg)
         self._count_match(match)
         return match
+
+    def _submap(self, predicted: Pose2D) -> list[Keyframe]:
+        """The keyframes a new scan is matched against: the last ``submap_keyframes``, plus up to
+        ``submap_near_keyframes`` older ones within ``submap_radius`` of the predicted pose
+        (nearest first). Matching against only the recent ones is scan-to-scan odometry, whose
+        small errors add up every time the robot passes the same place; the older keyframes
+        there tie the new one to the map already drawn, so a revisit does not draw a wall twice."""
+        s = self.settings
+        recent = self._keyframes[-s.submap_keyframes:]
+        older = self._keyframes[:-s.submap_keyframes] if len(self._keyframes) > s.submap_keyframes else []
+        if not older or s.submap_near_keyframes <= 0 or s.submap_radius <= 0.0:
+            return recent
+        xy = np.array([(k.pose.x, k.pose.y) for k in older])
+        d = np.hypot(xy[:, 0] - predicted.x, xy[:, 1] - predicted.y)
+        near = np.nonzero(d <= s.submap_radius)[0]
+        near = near[np.argsort(d[near], kind="stable")][:s.submap_near_keyframes]
+        return [older[i] for i in sorted(near)] + recent
 
     def _try_loop_closure(self, keyframes: list[Keyframe]) -> list[Keyframe] | None:
         """The keyframes after an accepted loop closure at the newest one, or None."""

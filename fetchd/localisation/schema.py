@@ -24,6 +24,9 @@ FIELDS: dict[str, Field] = {
     "field_sigma": Field(0.10, number(0.005, 2.0), "likelihood of a point is exp(-d^2 / 2 sigma^2), d its distance to the nearest map point, m"),
     "field_margin": Field(1.0, number(0.0, 10.0), "the field extends this far past the map points' bounding box, m"),
     "submap_keyframes": Field(20, integer(1, 1000), "scans are matched against the union of this many most recent keyframes"),
+    "submap_near_keyframes": Field(40, integer(0, 1000), "... plus at most this many older keyframes (nearest first) within "
+                                   "submap_radius of the predicted pose, so a revisit matches the map already drawn (0: recent only)"),
+    "submap_radius": Field(3.0, number(0.0, 50.0), "how near (m) an older keyframe must be to join the submap"),
     # -- the correlative search and its acceptance
     "search_xy": Field(0.4, number(0.0, 5.0), "the search window around the odometry prediction: +/- this in x and y, m"),
     "search_theta_deg": Field(15.0, number(0.0, 180.0), "... and +/- this in heading"),

@@ -3,7 +3,9 @@
 A frontier cell is a free cell with an unknown 8-neighbour. Frontier cells are
 grouped by 8-connected flood fill (``cv2.connectedComponentsWithStats``); each
 cluster's *goal* is its cell nearest the cluster centroid (a cell of the
-cluster, so it is known free). A cluster is rejected, with the reason kept for
+cluster, so it is known free) — or, when that cell is too near an obstacle or
+not reachable (a doorway seen at a slant, whose frontier hugs the door frame),
+the cluster's clear, reachable cell nearest the centroid. A cluster is rejected, with the reason kept for
 ``status``, when
 
 * it has fewer than ``min_frontier_cells`` cells (depth speckle, not a doorway);
@@ -144,6 +146,19 @@ def find_frontiers(free: np.ndarray, unknown: np.ndarray, occupied: np.ndarray,
         cy, cx = centroids[k][1], centroids[k][0]
         j = int(np.argmin((ys[sl] - cy) ** 2 + (xs[sl] - cx) ** 2))
         cell = (int(ys[sl][j]), int(xs[sl][j]))
+        if comp is not None and (clearance[cell] < cfg.frontier_obstacle_clearance
+                                 or int(comp[cell]) != robot_label or not traversable[cell]):
+            # a doorway seen at a slant: its frontier hugs the door frame, so the cell nearest the
+            # centroid is too near an obstacle (or in its inflation); the cluster's own cells
+            # that are clear and reachable, if any, are as good a goal: take the one nearest
+            # the centroid
+            cy_, cx_ = ys[sl], xs[sl]
+            ok = ((clearance[cy_, cx_] >= cfg.frontier_obstacle_clearance)
+                  & (comp[cy_, cx_] == robot_label) & traversable[cy_, cx_])
+            if ok.any():
+                k_ = np.nonzero(ok)[0]
+                j = int(k_[np.argmin((cy_[k_] - cy) ** 2 + (cx_[k_] - cx) ** 2)])
+                cell = (int(cy_[j]), int(cx_[j]))
         goal = cell_to_world(*cell)
         size = int(stats[k, cv2.CC_STAT_AREA])
         dist = math.hypot(goal[0] - robot_xy[0], goal[1] - robot_xy[1])

@@ -341,6 +341,29 @@ class MappedBehaviours:
                                   f"then replanning")
         return cmd
 
+    def _stalled(self, job: Job, now: float) -> None:
+        """Driving was commanded but the robot has not moved (:mod:`.stall`): treat it as a reactive
+        stop — back up, then replan (a frontier that keeps wedging the robot is blacklisted, a
+        goto or home that keeps stalling fails blocked like one that keeps meeting obstacles)."""
+        self.follower.clear()
+        job.recover_until = now + BACKUP_TIME
+        job.reactive_stops += 1
+        if job.kind in ("goto", "home"):
+            job.phase = "plan"
+        elif job.goal_frontier is not None and job.reactive_stops >= MAX_REACTIVE_STOPS:
+            self.blacklist.add(job.goal_frontier, now, "the robot stalls on the way")
+            job.goal_frontier = None
+            job.reactive_stops = 0
+        elif job.goal_frontier is not None:
+            job.goal_frontier = None
+        if self._approach is not None and job.kind == "approach" and job.phase == "approach":
+            self._approach.request_replan()
+        note = (f"stalled: driving commanded for {self.cfg.stall_time:g} s without moving; "
+                "backing up, then replanning")
+        log.info("navigation: %s", note)
+        job.history.append(note)
+        self.events.publish("navigation", state="progress", job=job.kind, note=note)
+
     def _creep(self, job: Job, pose: Pose2D, goal, clearance: float, now: float) -> Command:
         """The path ends short of the target (its cell is an obstacle): inch up to the standoff.
 

@@ -56,6 +56,7 @@ from .outcome import Cause, NavOutcome
 from .params import section, with_clearance
 from .reactive import forward_clearance
 from .sighting import Sighting
+from .stall import StallWatch
 from .target_kinds import NEAR_RANGE, kind_of
 from .vision import VisionNavigator
 
@@ -88,6 +89,7 @@ class Navigator(MappedBehaviours):
         self.home = robot.pose
         self.blacklist = FrontierBlacklist(config)
         self.follower = PathFollower(config)
+        self.stall = StallWatch(config)
         self.report = FrontierReport()
         self.path: list[tuple[float, float]] = []
         self.last_result: dict | None = None
@@ -170,6 +172,7 @@ class Navigator(MappedBehaviours):
         job.started = self.clock.now()
         self._job = job
         self.follower.clear()
+        self.stall.reset()
         self.path = []
         self.blacklist.release()
         kind = kind_of(job.target, self.cfg)
@@ -293,7 +296,12 @@ class Navigator(MappedBehaviours):
                 self.robot.drive(cmd.linear, cmd.angular, cmd.duration, source="nav")
             except CommandRejected as exc:
                 self._conclude(Cause.REJECTED, f"motion rejected: {exc}")
+                return
+            if job.mode == "mapped" and self.stall.commanded(self.clock.now(), cmd.linear, cmd.angular,
+                                                             self.robot.pose):
+                self._stalled(job, self.clock.now())
             return
+        self.stall.reset()
         self.robot.stop_base()
         if cmd.reason and (not job.history or job.history[-1] != cmd.reason):
             job.history.append(cmd.reason)

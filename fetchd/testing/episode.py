@@ -42,6 +42,8 @@ class Episode:
     home: str | None = None          # the return home's result (None: not asked)
     home_truth_distance: float = math.nan   # robot centre to where it started, by truth (m)
     localisation: dict | None = None  # the navigator's localisation status at the end
+    #: the navigator's progress notes as (sim time since the episode began, job, note), oldest first
+    notes: tuple = ()
 
 
 def sim_daemon(overrides: Mapping[str, Any] | None = None, prefix: str = "fetchd-sim-"):
@@ -69,12 +71,18 @@ def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str
     daemon = sim_daemon(overrides, "fetchd-ep-")
     done = threading.Event()
     results: list[dict] = []
+    notes: list[tuple[float, str, str]] = []
     track = Trajectory()
+    clock0: list[float] = []
 
     def on_event(ev: dict) -> None:
-        if ev.get("kind") == "navigation" and "result" in ev:
+        if ev.get("kind") != "navigation":
+            return
+        if "result" in ev:
             results.append(ev)
             done.set()
+        elif ev.get("note") and clock0:
+            notes.append((round(daemon.robot.clock.now() - clock0[0], 1), str(ev.get("job", "")), str(ev["note"])))
     daemon.events.subscribe(on_event)
     daemon.start()
     t0 = time.monotonic()
@@ -82,6 +90,7 @@ def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str
     try:
         truth = daemon.drivers.providers["sim"].truth
         start = truth.to_dict()["robot"]
+        clock0.append(daemon.robot.clock.now())
         if target is None:  # the world's first object class, in name order: deterministic per seed
             target = sorted(o["class"] for o in truth.to_dict()["objects"])[0]
         ev, timed_out = _run_job(daemon, truth, lambda: daemon.navigator.approach(target, mode), done, results,
@@ -106,7 +115,7 @@ def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str
                    float(ev.get("sim_time", math.nan)), time.monotonic() - t0, track.driven(), ev.get("map"),
                    ate_rmse=ate[0], ate_max=ate[1], odom_rmse=odo[0], odom_max=odo[1],
                    unknown_m2=float(ev.get("unknown_m2", math.nan)), home=home_result,
-                   home_truth_distance=home_distance, localisation=loc)
+                   home_truth_distance=home_distance, localisation=loc, notes=tuple(notes))
 
 
 def _run_job(daemon, truth, start_job, done, results, track, wall_timeout, sim_timeout):

@@ -1,6 +1,7 @@
 """Frontiers on a hand-built grid: clustering, each filter with its reason, ranking, sighting
 preference, and the no-progress blacklist with injected time."""
 
+import math
 import pytest
 
 from fetchd.navigation.frontiers import FrontierBlacklist, find_frontiers, frontier_cells
@@ -65,10 +66,21 @@ def test_clusters_near_the_robot_are_discarded():
 
 def test_clusters_near_an_obstacle_are_discarded():
     g, c = corridor()
-    g.log_odds[50, 96] = OCC                 # 6 cells = 0.30 m beyond the right goal (50, 90)
+    g.log_odds[40:61, 96] = OCC              # 6 cells = 0.30 m beyond every cell of the right cluster
     rep = run(g, c)
     assert goals_cols(rep) == [10]
     assert rep.rejected_for("near_obstacle")[0].goal_cell == (50, 90)
+
+
+def test_a_cluster_hugging_an_obstacle_takes_its_clear_cell_nearest_the_centroid():
+    """A doorway seen at a slant: the middle of its frontier is near the door frame, but the
+    cluster has cells clear of it, so it is not discarded; its goal moves to the nearest such."""
+    g, c = corridor()
+    g.log_odds[50, 96] = OCC                 # 0.30 m beyond the middle (50, 90) only
+    rep = run(g, c)
+    assert goals_cols(rep) == [10, 90]
+    goal = [f for f in rep.frontiers if f.goal_cell[1] == 90][0].goal_cell
+    assert goal != (50, 90) and math.hypot(goal[0] - 50, goal[1] - 96) * 0.05 >= c["frontier_obstacle_clearance"]
     g2, c2 = corridor()
     g2.log_odds[50, 98] = OCC                # 8 cells = 0.40 m: clear enough
     assert goals_cols(run(g2, c2)) == [10, 90]
