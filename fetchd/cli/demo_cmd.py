@@ -166,9 +166,9 @@ def _fetch(client, socket_path: str, args: argparse.Namespace) -> bool:
 
 
 def _check_delivery(client, command: dict, truth0: dict) -> bool:
-    """The delivery judged on ground truth (:mod:`fetchd.testing.delivery`): where the object is
+    """The delivery judged on ground truth (:mod:`fetchd.sim_driver.delivery`): where the object is
     now, and that it was let go."""
-    from ..testing.delivery import judge_delivery
+    from ..sim_driver.delivery import judge_delivery
     verdict = judge_delivery(command, truth0, client.call("sim_truth"))
     _say(f"ground truth: {verdict.verdict}")
     return verdict.delivered

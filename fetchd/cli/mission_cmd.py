@@ -18,6 +18,10 @@ from .fetchctl import EXIT_OK, Ctl, finite_float, subcommand
 from .nav_cmd import EXIT_FAILED
 
 
+#: seconds a listen call may take beyond its recording (decoding, and a loaded machine)
+LISTEN_SLACK_S = 60.0
+
+
 def _wait_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wait", action="store_true", help="follow the mission to its end; exit 1 unless DONE")
 
@@ -80,7 +84,10 @@ def _listen_args(p: argparse.ArgumentParser) -> None:
 @subcommand("listen", "record a spoken command (or read --wav) and start its mission", _listen_args)
 def _listen(args: argparse.Namespace, ctl: Ctl) -> int:
     import os
+    from ..daemon.client import RpcClient
     wav = os.path.abspath(args.wav) if args.wav else None   # the daemon's working directory is not ours
+    # the reply comes after the recording and the decoding: allow for both, not a status call's 10 s
+    ctl._client = RpcClient.connect(ctl.socket_path, timeout=(args.seconds or 60.0) + LISTEN_SLACK_S)
     return _start(ctl, "listen", {"wav": wav, "seconds": args.seconds}, args.wait)
 
 

@@ -27,13 +27,13 @@ def _timeout(default: float, what: str) -> Field:
 FIELDS: dict[str, Field] = {
     # -- per-phase timeouts (Phase.config_key names them)
     "listen_timeout": _timeout(30.0, "LISTEN (recording, transcribing and parsing the command)"),
-    "search_timeout": _timeout(300.0, "one SEARCH (find and approach the object; restarts on a re-search "
+    "search_timeout": _timeout(600.0, "one SEARCH (find and approach the object; restarts on a re-search "
                                       "or the vision fallback)"),
-    "plan_grasp_timeout": _timeout(60.0, "PLAN_GRASP (centre the object, plan on its depth, reposition)"),
+    "plan_grasp_timeout": _timeout(120.0, "PLAN_GRASP (centre the object, plan on its depth, reposition)"),
     "pre_grasp_timeout": _timeout(30.0, "PRE_GRASP (open and go above the grasp point)"),
     "grasp_timeout": _timeout(30.0, "GRASP (descend, close, lift)"),
     "verify_grasp_timeout": _timeout(30.0, "VERIFY_GRASP (carry pose and the held check)"),
-    "return_timeout": _timeout(300.0, "one RETURN (home, or search and approach the person or bin)"),
+    "return_timeout": _timeout(600.0, "one RETURN (home, or search and approach the person or bin)"),
     "deliver_timeout": _timeout(60.0, "each DELIVER step (place, hand-over pose, release; the wait "
                                       "for the person to take the object is handover_release_timeout)"),
     # -- recovery

@@ -108,7 +108,7 @@ class GroundTruth:
         out = []
         for b in self.sim.spec.bins:
             off = b.size[0] / 2
-            out.append({"name": b.name, "tag_id": b.tag_id, "x": b.x, "y": b.y,
+            out.append({"name": b.name, "tag_id": b.tag_id, "x": b.x, "y": b.y, "yaw": b.yaw, "size": list(b.size),
                         "tag_x": b.x + off * math.cos(b.yaw), "tag_y": b.y + off * math.sin(b.yaw)})
         return out
 
