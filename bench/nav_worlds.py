@@ -15,11 +15,15 @@ names a YOLO .onnx file, so the figures measure navigation, not recall. Each
 episode has a budget of ``--sim-timeout`` seconds of *sim* time, so a loaded
 machine changes how long the bench takes, not its results; the camera renders at
 ``--camera`` (320x240 by default: 2.5x faster than 640x480 with the tiny
-renderer, and the map casts the same number of rays either way).
+renderer, and the map casts the same number of rays either way). ``--jobs N`` runs N
+episodes at once, each in a fresh worker process; results print in seed order
+and do not depend on the worker (only thread timing differs from a serial run).
+A failure prints the navigator's last ``--notes`` progress notes with their sim
+time, and the map picture's path.
 
     .venv/bin/python bench/nav_worlds.py [--seeds 1-20] [--modes mapped vision] [--knobs off on]
                                          [--sim-timeout 600] [--camera 320x240] [--model M]
-                                         [--no-home] [--set section.key=value ...] [--jobs N]
+                                         [--no-home] [--set section.key=value ...] [--jobs N] [--notes K]
 """
 
 from __future__ import annotations

@@ -1,0 +1,40 @@
+"""The stall watch: driving commanded for stall_time without moving is reported once, then re-armed."""
+
+import math
+
+from fetchd.drivers.types import Pose2D
+from fetchd.navigation.params import navigation_config
+from fetchd.navigation.stall import StallWatch
+
+CFG = navigation_config(stall_time=4.0, stall_distance=0.05, stall_angle_deg=5.0)
+HERE = Pose2D(1.0, 2.0, 0.3)
+
+
+def feed(watch, poses, linear=0.2, angular=0.0, dt=0.2):
+    return [watch.commanded(k * dt, linear, angular, p) for k, p in enumerate(poses)]
+
+
+def test_a_wedged_robot_stalls_once_after_stall_time():
+    fired = feed(StallWatch(CFG), [HERE] * 30)
+    assert fired.index(True) == 20 and fired.count(True) == 1   # 4.0 s at 0.2 s a command
+
+
+def test_a_robot_that_moves_or_turns_never_stalls():
+    driving = [Pose2D(HERE.x + 0.02 * k, HERE.y, HERE.theta) for k in range(60)]
+    turning = [Pose2D(HERE.x, HERE.y, HERE.theta + math.radians(2.0) * k) for k in range(60)]
+    assert not any(feed(StallWatch(CFG), driving))
+    assert not any(feed(StallWatch(CFG), turning, linear=0.0, angular=0.5))
+
+
+def test_creeping_slower_than_stall_distance_per_stall_time_is_a_stall():
+    creeping = [Pose2D(HERE.x + 0.001 * k, HERE.y, HERE.theta) for k in range(30)]
+    assert any(feed(StallWatch(CFG), creeping))
+
+
+def test_a_stop_rearms_the_watch_and_zero_stall_time_turns_it_off():
+    watch = StallWatch(CFG)
+    feed(watch, [HERE] * 15)
+    assert not watch.commanded(3.0, 0.0, 0.0, HERE)              # a stop: not motion
+    assert not any(watch.commanded(3.2 + 0.2 * k, 0.2, 0.0, HERE) for k in range(19))
+    off = StallWatch(navigation_config(stall_time=0.0))
+    assert not any(feed(off, [HERE] * 100))
