@@ -15,6 +15,7 @@ behind, not waited for).
 
 from __future__ import annotations
 
+import gc
 import logging
 import socket
 from pathlib import Path
@@ -148,6 +149,11 @@ class Daemon:
                                               daemon=True)
         self._stats_thread.start()
         self.notifier.status(f"state: {self.robot.state}")
+        # everything start-up built (modules, models, compiled code: gtsam, scipy, onnxruntime,
+        # numba) moves to the collector's permanent generation, so a full collection later never
+        # walks it: without this a gen-2 pass over that heap held the interpreter for ~0.1 s,
+        # in the control loop's and the e-stop's way
+        gc.freeze()
         self.notifier.ready()
         log.info("fetchd ready on %s (loop %.0f Hz)", self.server.address,
                  self.config["control"]["rate_hz"])
