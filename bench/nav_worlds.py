@@ -179,18 +179,13 @@ def parse_seeds(items: list[str]) -> list[int]:
 
 
 def parse_sets(items: list[str]) -> dict[str, dict]:
-    """``["localisation.enabled=false"]`` -> {"localisation": {"enabled": False}} (TOML values)."""
-    import tomllib
+    """``["localisation.enabled=false"]`` -> {"localisation": {"enabled": False}}: each item through
+    :func:`fetchd.config.parse_override`, the one ``--set`` parser."""
+    from fetchd.config import parse_override
     out: dict[str, dict] = {}
     for item in items:
-        key, sep, value = item.partition("=")
-        section, dot, name = key.partition(".")
-        if not (sep and dot and section and name):
-            raise ValueError(f"--set {item!r}: expected SECTION.KEY=VALUE")
-        try:
-            out.setdefault(section, {})[name] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
-            out.setdefault(section, {})[name] = value
+        for section, table in parse_override(item).items():
+            out.setdefault(section, {}).update(table)
     return out
 
 

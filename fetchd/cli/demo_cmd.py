@@ -73,7 +73,7 @@ def demo(args: argparse.Namespace) -> int:
             return 1
         _say(f"daemon ready (READY=1) on {daemon.socket_path}")
         with connect(daemon.socket_path, timeout=60.0) as client:
-            ok = _fetch(client, daemon.socket_path, args) if args.driver == "sim" else _drive(client)
+            ok = _fetch(client, args) if args.driver == "sim" else _drive(client)
             print(format_status(client.call("status")))
         code = daemon.terminate()
         stopping = any("STOPPING=1" in m for m in daemon.messages)
@@ -104,7 +104,7 @@ def _demo_config(out: Path, args: argparse.Namespace) -> str:
     return str(path)
 
 
-def _fetch(client, socket_path: str, args: argparse.Namespace) -> bool:
+def _fetch(client, args: argparse.Namespace) -> bool:
     status = client.call("status")
     detector = status.get("perception", {}).get("detector") or {}
     backend = str(detector.get("backend", ""))
