@@ -55,6 +55,7 @@ from ..drivers.realsense.provider import fixed_mount_pose
 from ..drivers.registry import DriverProvider
 from ..errors import DriverError, DriverUnavailable
 from ..sim_driver.provider import SimProvider
+from ..sim_driver.robot_model import ARM_ACCEL
 from .can_wire import WireError, open_bus
 from .dynamixel_emulator import DynamixelEmulator
 from .lockstep_camera import LockstepRealSenseCamera
@@ -182,7 +183,8 @@ class HilProvider(DriverProvider):
         self._camera_pose = fixed_mount_pose(cfg)
 
         dxl_cfg = dict(cfg)
-        dxl_cfg["dynamixel"] = {**dict(cfg.get("dynamixel", {}) or {}), "port": port_link}
+        dxl_cfg["dynamixel"] = {**dict(cfg.get("dynamixel", {}) or {}), "port": port_link,
+                                "accel_time": harness_accel_time(dxl_s.accel_time, robot)}
         self.dxl = DynamixelProvider(dxl_cfg)
         # the bus ticks when sim time says (SimWireSync), not on the wall clock: a tick of its own
         # would race the world's renders and perception for the GIL, which the emulator's replies
@@ -291,12 +293,17 @@ class HilProvider(DriverProvider):
         if hasattr(self, "source"):
             steps.append(self.source.close)
         if hasattr(self, "wires"):
-            steps += [self.wires.realsense.close, self.wires.close]
+            steps.append(self.wires.close)
         if hasattr(self, "odrive"):
             steps.append(self.odrive.close)
         for device in self.far.values():
             steps.append(device.close)
         steps.append(self.sim_provider.close)
+        if hasattr(self, "wires"):
+            # after the world: the RealSense pump may be inside a sim camera read, waiting for sim
+            # time that nobody steps any more (a rig whose pacer is still alive); a closed clock
+            # ends that wait, so the pump's thread joins at once instead of after its 5 s timeout
+            steps.append(self.wires.realsense.close)
         for step in steps:
             try:
                 step()
@@ -305,6 +312,22 @@ class HilProvider(DriverProvider):
         if self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
+
+
+def harness_accel_time(configured: float, robot) -> float:
+    """``[dynamixel] accel_time`` for servos whose far end is the sim arm: no shorter than it can do.
+
+    The driver writes each servo's Profile Acceleration as its top speed over
+    ``accel_time``, and a stop brakes to rest at that rate
+    (:meth:`~fetchd.drivers.dynamixel.servo.ServoState.hold`). The sim arm
+    behind the emulated servos accelerates and brakes at most at
+    :data:`~fetchd.sim_driver.robot_model.ARM_ACCEL` whatever the register
+    says, so a shorter ``accel_time`` promises a braking distance the joint
+    cannot keep: it overshoots the stop and swings back. As on a robot, the
+    harness configures the servos to what the arm can do.
+    """
+    fastest = max(lim.max_velocity for lim in robot.arm.limits.values())
+    return max(float(configured), fastest / ARM_ACCEL)
 
 
 def _driver_bus(interface: str, channel: str, bitrate: int):

@@ -239,7 +239,14 @@ class RealSenseEmulator:
     # -- the pump ----------------------------------------------------------------------------
 
     def _pump(self) -> None:
+        # a source that holds time for the frames it hands out (the HIL's sim source) offers idle():
+        # called whenever the pump stops reading, so a paused or unplugged camera freezes nothing
+        idle = getattr(self.source, "idle", None)
         while True:
+            with self._cond:
+                ready = self._stopping or (self._plugged and not self._paused)
+            if not ready and idle is not None:
+                idle()
             with self._cond:
                 self._cond.wait_for(lambda: self._stopping or (self._plugged and not self._paused))
                 if self._stopping:
@@ -251,8 +258,11 @@ class RealSenseEmulator:
             with self._cond:
                 if self._stopping:
                     return
-                if self._plugged and not self._paused:
+                ready = self._plugged and not self._paused
+                if ready:
                     self._inject(frame, produced)
+            if not ready and idle is not None:
+                idle()          # paused between the read and the injection: that frame goes nowhere
 
     def injections(self) -> list[Injected]:
         """The recent frames put on the wire, oldest first (a snapshot)."""

@@ -36,7 +36,12 @@ class SourceFrame:
 
 @runtime_checkable
 class FrameSource(Protocol):
-    """Registered colour + depth at a fixed rate with fixed colour intrinsics."""
+    """Registered colour + depth at a fixed rate with fixed colour intrinsics.
+
+    A source that holds its clock for the frames it hands out may also offer
+    ``idle()``: the emulator calls it whenever it stops reading (paused,
+    unplugged), so the source lets go of what it holds.
+    """
 
     @property
     def intrinsics(self) -> Intrinsics:

@@ -38,6 +38,8 @@ ARM_POSES = (
     {"waist": 0.9, "shoulder": -1.5, "elbow": 1.2, "wrist_pitch": 0.3, "wrist_roll": 0.0},
     {"waist": 0.0, "shoulder": -1.85, "elbow": 1.55, "wrist_pitch": 0.8, "wrist_roll": 0.0},
 )
+#: sim seconds an arm pose may take (the command's duration, if the daemon allows one so long)
+ARM_MOVE_S = 5.0
 HEAD_TARGETS = ((-1.2, -0.3), (-0.6, 0.2), (0.0, -0.6), (0.6, 0.2), (1.2, -0.3))
 JOINT_TOL = 0.05          # rad: a pose is reached when every joint is this close
 CLOSURE_TOL_ODOM = 0.05   # m: the square closes on odometry (the loop drives on it)
@@ -45,13 +47,26 @@ CLOSURE_TOL_TRUTH = 0.25  # m: truth may drift from odometry by wheel slip and r
 
 
 class HilSession:
-    """One connection to a live ``hil`` daemon and the config it runs (for the figures' budgets)."""
+    """One connection to a live ``hil`` daemon and the config it runs (for the figures' budgets).
+
+    Why calls are serialised: the :class:`~fetchd.daemon.client.RpcClient` is
+    one socket and one read buffer, not thread-safe. Two threads calling on it
+    at once each send a request and then read whichever reply comes first; a
+    reply with the other's id is skipped as "a reply to something else", so
+    one of them waits out its whole timeout for a reply already consumed --
+    which looked like the daemon's socket no longer answering (a fault
+    scenario's motion thread once asked for the truth on the scenario's own
+    connection). A scenario's background threads open connections of their
+    own (:func:`_fresh_client`); the lock makes a stray shared call slow, not
+    lost.
+    """
 
     def __init__(self, client, config: Mapping[str, Any], socket_path: str | None = None) -> None:
         self.client = client
         self.config = config
         self.socket_path = socket_path
         self.origin: tuple[float, float, float] | None = None
+        self._call_lock = threading.Lock()
 
     def homeward(self) -> float:
         """+1 or -1: the way along the robot's heading back towards where this session first found it
@@ -63,7 +78,8 @@ class HilSession:
         return 1.0 if ahead >= 0 else -1.0
 
     def call(self, method: str, params: Any = None) -> Any:
-        return self.client.call(method, params)
+        with self._call_lock:
+            return self.client.call(method, params)
 
     def now(self) -> float:
         return float(self.call("status")["clock"]["time"])
@@ -207,15 +223,17 @@ def head_sweep(s: HilSession, report: Report, stop: threading.Event | None = Non
 def arm_reach(s: HilSession, report: Report, stop: threading.Event | None = None) -> None:
     """Move the arm to five poses over the serial wire; the worst joint error of each, by driver and truth."""
     errors, truth_errors, times = [], [], []
+    # each pose is one command, as long as the daemon lets one last (control.joint_command_timeout)
+    duration = min(ARM_MOVE_S, float(s.config["control"]["joint_command_timeout"]))
     for pose in ARM_POSES:
         if stop is not None and stop.is_set():
             break
         t0 = s.now()
-        s.call("arm", {"joints": pose, "duration": 6.0})
+        s.call("arm", {"joints": pose, "duration": duration})
 
         def err(j, side="driver"):
             return max(abs(j[side][n] - q) for n, q in pose.items())
-        j = _wait_joints(s, lambda j: err(j) < JOINT_TOL, 7.0, stop)
+        j = _wait_joints(s, lambda j: err(j) < JOINT_TOL, duration + 1.0, stop)
         times.append(s.now() - t0)
         errors.append(err(j))
         truth_errors.append(err(j, "truth"))
@@ -327,9 +345,13 @@ def run_fault(s: HilSession, report: Report, f: WireFault,
 
 
 def _drive_straight(s: HilSession) -> Callable[[threading.Event], None]:
+    """The motion of a fault scenario, for a thread of its own: it talks only on connections of its own
+    (``s``'s is the scenario's); the first leg's direction is found here, on the caller's thread."""
+    first = s.homeward()
+
     def drive(stop: threading.Event) -> None:
         # back and forth at 0.15 m/s: room enough in any world for a fault scenario
-        sign = s.homeward()
+        sign = first
         while not stop.is_set():
             try:
                 s2 = s.__class__(_fresh_client(s), s.config, s.socket_path)

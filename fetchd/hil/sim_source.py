@@ -20,6 +20,18 @@ camera's hold is carried across the wire by a :class:`FrameHandover`:
 
 At most one frame is in flight: while it is held, sim time cannot reach the
 next capture.
+
+Time is held only for a frame somebody will receive. With no driver camera
+open (:meth:`FrameHandover.attach`) -- a run that uses only the base or the
+arm, the moments before the daemon opens its camera -- nobody streams, so no
+frame is ever delivered and every held frame cost :data:`LOST_AFTER` of wall
+time (a conformance test of the arm crawled at a fifth of real time). And
+while the emulator stops reading its source (a camera-stop or unplug fault)
+the sim camera, paced to this source, held sim time at its last delivery
+until the sim clock dropped the hold after five wall seconds, freezing the
+whole daemon. So the source reads nothing without a receiver, and lets go of
+every hold -- its own and the sim camera's pacing -- whenever it is not
+being read (:meth:`SimFrameSource.idle`).
 """
 
 from __future__ import annotations
@@ -49,8 +61,27 @@ class FrameHandover:
         self._held: float | None = None
         self._state = "free"            # free | in_flight | queued | taken
         self._since = 0.0
+        self._receivers = 0
         self.paced = False
         self.dropped_holds = 0
+
+    def attach(self) -> None:
+        """A driver camera is streaming from the emulator: its frames are worth holding time for."""
+        with self._cond:
+            self._receivers += 1
+            self._cond.notify_all()
+
+    def detach(self) -> None:
+        """A driver camera stopped streaming (closed); with none left, nothing is held."""
+        with self._cond:
+            self._receivers = max(0, self._receivers - 1)
+            if not self._receivers:
+                self._release_locked()
+
+    def wait_receiver(self, timeout: float) -> bool:
+        """True once a driver camera is attached; False after ``timeout`` wall seconds without one."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self._receivers > 0, timeout)
 
     def hold(self, t: float) -> None:
         """Hold sim time at ``t`` (a frame's capture) until its reader is done with it."""
@@ -130,9 +161,7 @@ class SimFrameSource:
         self._closed = threading.Event()
         self.frames = 0
         self._renders: collections.deque[tuple[float, int]] = collections.deque(maxlen=16)   # (stamp, sim seq)
-        # the sim camera holds time from each delivery until this source reads again, so nothing
-        # moves between a capture and the hand-over's own hold on it
-        camera.pace_to_reader(True)
+        self._pacing = False
 
     @property
     def intrinsics(self) -> Intrinsics:
@@ -146,6 +175,15 @@ class SimFrameSource:
         if self._closed.is_set():
             self._closed.wait(timeout)
             return None
+        if not self.handover.wait_receiver(0.0):
+            self.idle()           # nobody streams: render nothing, hold nothing (see the module doc)
+            self.handover.wait_receiver(timeout)
+            return None
+        if not self._pacing:
+            # the sim camera holds time from each delivery until this source reads again, so nothing
+            # moves between a capture and the hand-over's own hold on it
+            self._pacing = True
+            self.camera.pace_to_reader(True)
         self.handover.settle()
         try:
             frame = self.camera.read(max(timeout, 1.5 / self._fps))
@@ -166,7 +204,19 @@ class SimFrameSource:
             return None
         return best[1]
 
+    def idle(self) -> None:
+        """The emulator will not read for a while (paused, unplugged, nobody streaming): hold nothing.
+
+        Lets go of the frame in flight and of the sim camera's pacing; the next
+        :meth:`next_frame` paces it again and gets the frame due then.
+        """
+        self.handover.release()
+        if self._pacing:
+            self._pacing = False
+            self.camera.pace_to_reader(False)
+
     def close(self) -> None:
         self._closed.set()
         self.handover.release()
+        self._pacing = False
         self.camera.pace_to_reader(False)

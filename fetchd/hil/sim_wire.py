@@ -42,6 +42,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import threading
+import time
 from typing import Callable, Iterable, Iterator
 
 from ..drivers.can.base import CanBase
@@ -53,6 +54,8 @@ log = logging.getLogger(__name__)
 SERIAL_SETTLE = 1.0
 #: wall seconds a tick nobody stepping asked for waits for a step to ask, before it runs on its own
 DEFER_TICK = 2.0
+#: how often, wall s, a deferred tick looks whether its bus is shutting down (see tick_guard)
+SHUTDOWN_POLL = 0.02
 
 
 class SimWireSync:
@@ -82,9 +85,24 @@ class SimWireSync:
     @contextlib.contextmanager
     def tick_guard(self) -> Iterator[None]:
         """Around each serial tick (on the bus's thread): wait for a step to ask for it (see the module doc)."""
-        if self._world_lock is not None:
-            self._requested.wait(DEFER_TICK)
+        if self._world_lock is not None and self._await_request():
+            # one request, one tick: a bus thread woken again (a stop()) before the step has
+            # withdrawn its request must wait for the next, not tick again beside the world
+            self._requested.clear()
         yield
+
+    def _await_request(self) -> bool:
+        """Wait (up to DEFER_TICK) for a step to ask for a tick; give up at once when the bus shuts
+        down -- closing a device wakes the bus, and nobody steps while the harness closes."""
+        bus = self._serial_bus
+        give_up = time.monotonic() + DEFER_TICK
+        while bus is None or bus.running:
+            left = give_up - time.monotonic()
+            if left <= 0:
+                return False
+            if self._requested.wait(min(left, SHUTDOWN_POLL)):
+                return True
+        return False
 
     def pre_step(self, now: float) -> None:
         if now > self.wire_clock.now():

@@ -3,8 +3,8 @@
 One daemon serves the module (it starts in seconds, not per test); every
 fault scenario clears its fault and resets the latch, so the next one starts
 healthy -- which each checks ("starts healthy"). The CAN silence, serial
-unplug and camera stop scenarios each get a daemon of their own; all scenarios
-are ``slow`` while a hil daemon's socket can stop answering mid-scenario.
+unplug and camera stop scenarios run in the fast suite (seconds each); the
+square, the other faults, the joint scenarios and the search are ``slow``.
 """
 
 from __future__ import annotations
@@ -51,16 +51,6 @@ def daemon(tmp_path_factory):
     _stop(proc)
 
 
-@pytest.fixture
-def fresh_daemon(tmp_path_factory):
-    """A daemon of its own: a scenario run after another on the same daemon has hung the daemon's
-    socket (status unanswered for minutes; open, see the closing note), and the fast suite must
-    test each fault's reaction, not that."""
-    proc, path = _start(tmp_path_factory)
-    yield proc, path
-    _stop(proc)
-
-
 def run(daemon, capsys, scenario: str, *extra: str) -> tuple[int, dict]:
     proc, config = daemon
     code = main(["hil", "run", scenario, "--json", "--socket", proc.socket_path, "--config", config, *extra])
@@ -72,10 +62,9 @@ def failed(report: dict) -> list[str]:
     return [f"{c['name']}: {c['detail']}" for c in report["checks"] if not c["passed"]]
 
 
-@pytest.mark.slow   # the hil daemon's socket can stop answering mid-scenario (open; see the closing note)
 @pytest.mark.parametrize("name", FAST_FAULTS)
-def test_fast_fault_scenarios_latch_zero_the_wire_in_time_and_recover(fresh_daemon, capsys, name):
-    code, report = run(fresh_daemon, capsys, name)
+def test_fast_fault_scenarios_latch_zero_the_wire_in_time_and_recover(daemon, capsys, name):
+    code, report = run(daemon, capsys, name)
     assert report["passed"] and code == 0, failed(report)
     figures = report["figures"]
     assert figures["moving_at_fault"] is True
@@ -116,3 +105,10 @@ def test_joint_scenarios(daemon, capsys, scenario):
 def test_a_fault_during_the_square(daemon, capsys):
     code, report = run(daemon, capsys, "square", "--fault", "can-watchdog-trip")
     assert report["passed"] and code == 0, failed(report)
+
+
+@pytest.mark.slow
+def test_search_approaches_a_banana_in_home_1(daemon, capsys):
+    code, report = run(daemon, capsys, "search")
+    assert report["passed"] and code == 0, failed(report)
+    assert report["figures"]["distance_to_target_m"] <= 1.2

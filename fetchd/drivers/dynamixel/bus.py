@@ -4,7 +4,7 @@ Why a thread of its own: every SDK call blocks on the wire (an absent servo
 costs a whole reply timeout) and the SDK is not thread-safe, so the control
 loop must never call it. Devices only exchange plain data with the bus under a
 short lock -- goals in, readings and health out -- and the thread does, once
-per tick: expire deadlines (goal := present), one GroupSyncWrite of every
+per tick: expire deadlines (each servo held where it can stop), one GroupSyncWrite of every
 goal, one GroupSyncRead of the state block, and at a lower rate a read of the
 Hardware Error Status.
 
@@ -85,8 +85,9 @@ class DynamixelBus:
     def __init__(self, port: str, baudrate: int, clock: Clock, timing: BusTiming = BusTiming(),
                  tick_guard: Callable[[], ContextManager] | None = None) -> None:
         self.port_name = port
-        #: entered around each I/O tick; a harness whose emulator shares this process uses it to keep
-        #: ticks apart from work that would starve the emulator's replies (default: nothing)
+        #: entered around each I/O tick, before the wire is taken; a harness whose emulator shares this
+        #: process uses it to keep ticks apart from work that would starve the emulator's replies
+        #: (default: nothing). One that waits must stop waiting once ``running`` is False.
         self.tick_guard = tick_guard or contextlib.nullcontext
         self.baudrate = baudrate
         self.clock = clock
@@ -114,23 +115,25 @@ class DynamixelBus:
     def command(self, goals: Mapping[int, float], deadline: float, hold: Iterable[int] = ()) -> None:
         """Drive servos to ``goals`` (rad) until ``deadline``; servos in ``hold`` stop where they are
         if they were moving on an older command (and keep their goal if already holding)."""
+        now = self.clock.now()
         with self._lock:
             for sid, rad in goals.items():
                 s = self._servos[sid]
-                s.goal_ticks = ct.rad_to_ticks(rad)
-                s.deadline = deadline
+                s.aim(ct.rad_to_ticks(rad), deadline)
             for sid in hold:
                 s = self._servos[sid]
                 if s.deadline is not None:
-                    s.hold()
+                    s.hold(now)
 
     def hold(self, ids: Iterable[int]) -> None:
-        """Hold the servos where they are now (goal = present), written on the next tick. Never raises."""
+        """Bring the servos to rest where they can stop (:meth:`ServoState.hold`), written on the next
+        tick. Never raises."""
+        now = self.clock.now()
         with self._lock:
             for sid in ids:
                 s = self._servos.get(sid)
                 if s is not None:
-                    s.hold()
+                    s.hold(now)
         self._wake.set()
 
     def readings(self, ids: Iterable[int]) -> list[Reading]:
@@ -235,6 +238,12 @@ class DynamixelBus:
     def is_open(self) -> bool:
         return self._port is not None
 
+    @property
+    def running(self) -> bool:
+        """True while the I/O thread is meant to run (False from the moment the bus shuts down):
+        a ``tick_guard`` that waits stops waiting when this turns False."""
+        return self._running
+
     # -- port and thread ------------------------------------------------------------------------
 
     def _open_port(self) -> None:
@@ -271,9 +280,11 @@ class DynamixelBus:
         next_tick = time.monotonic()
         while self._running:
             try:
-                with self._io:
-                    if self._running:
-                        with self.tick_guard():
+                # the guard first, the wire second: a guard that defers the tick (the harness's) must
+                # not keep attach / detach / close waiting for the wire meanwhile
+                with self.tick_guard():
+                    with self._io:
+                        if self._running:
                             self._tick()
             except Exception:
                 self.stats.thread_errors += 1
@@ -342,7 +353,7 @@ class DynamixelBus:
         with self._lock:
             for s in self._servos.values():
                 if s.deadline is not None and now >= s.deadline:
-                    s.hold()
+                    s.hold(now)
             goals = [(sid, s.goal_ticks) for sid, s in self._servos.items()]
         if not goals:
             return
@@ -555,8 +566,9 @@ class DynamixelBus:
         """Hold where it is, then torque off; failures are logged, never raised."""
         sid = st.spec.servo_id
         try:
+            now = self.clock.now()
             with self._lock:
-                st.hold()
+                st.hold(now)
                 goal = st.goal_ticks
             for what, (result, error) in (
                     ("hold", self._ph.write4ByteTxRx(self._port, sid, ct.GOAL_POSITION[0], goal)),

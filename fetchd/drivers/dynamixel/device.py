@@ -57,7 +57,7 @@ class BusDevice:
                 self._bus.detach(self._owner)
 
     def stop(self) -> None:
-        """Hold every servo where it is (goal = present). Any thread, any state; never raises."""
+        """Bring every servo to rest where it can stop (no swing back). Any thread, any state; never raises."""
         try:
             self._bus.hold(self._ids)
         except Exception:  # stop() is the last line of defence: it must not throw

@@ -8,10 +8,11 @@ this state under a lock held for a few assignments, never the wire.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..types import FaultCode
-from .control_table import MAX_TICK, describe_hardware_error
+from .control_table import MAX_TICK, RAD_PER_TICK, RAD_S2_PER_ACC_UNIT, describe_hardware_error
 
 #: this many failed reads in a row make a servo's link a FAULT even before its state is stale
 FAILURES_FOR_FAULT = 3
@@ -60,9 +61,39 @@ class ServoState:
         self.failures = 0
         self.last_failure = ""
 
-    def hold(self) -> None:
-        """Stay where the servo last said it is (goal = present) and forget any deadline."""
-        self.goal_ticks = min(MAX_TICK, max(0, self.present_ticks))
+    def aim(self, goal_ticks: int, deadline: float) -> None:
+        """A new command: go to ``goal_ticks`` until ``deadline``."""
+        self.goal_ticks = goal_ticks
+        self.deadline = deadline
+
+    def hold(self, now: float | None = None) -> None:
+        """Come to rest as soon as the servo can, without driving back, and forget any deadline.
+
+        Why not simply goal = present: the present position is the newest
+        reading, up to a tick old, and a moving servo needs its braking
+        distance to stop. A goal *behind* it makes the servo's profile brake,
+        reverse and drive all the way back -- a stop that swung the arm
+        0.08 rad past the reading and took 0.3 s to return to it. So the goal
+        is where the servo comes to rest braking at its Profile Acceleration
+        from the reading's velocity, carried forward by the reading's age
+        (``now``, on the daemon clock; None: taken as 0), and never beyond the
+        goal it was heading for, where it stops anyway. (The estimate is
+        recomputed only on a new stop: chasing each later reading made the
+        goal creep ahead of a braking servo, whose measured speed lags its
+        profile's.)
+        """
+        v = self.reading.velocity
+        accel = self.spec.profile_acceleration * RAD_S2_PER_ACC_UNIT
+        age = 0.0 if now is None else max(0.0, now - self.reading.stamp)
+        ahead = v * age + (v * abs(v) / (2.0 * accel) if accel > 0 else 0.0)
+        # whole ticks, rounded on in the direction of motion: a goal a fraction of a tick short is
+        # still one behind the servo
+        rest = self.present_ticks + (math.ceil(ahead / RAD_PER_TICK - 1e-9) if ahead > 0
+                                     else math.floor(ahead / RAD_PER_TICK + 1e-9))
+        heading = self.goal_ticks - self.present_ticks
+        if self.deadline is not None and heading * ahead > 0 and abs(heading) < abs(rest - self.present_ticks):
+            rest = self.goal_ticks
+        self.goal_ticks = min(MAX_TICK, max(0, rest))
         self.deadline = None
 
     def problem(self, now: float, stale_after: float) -> tuple[int, FaultCode, str] | None:
