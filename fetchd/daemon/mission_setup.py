@@ -29,8 +29,30 @@ def make_mission(config: Mapping[str, Any], robot, navigator, manipulator, perce
         names = detector_names() or None
         return Vocabulary.from_config(config, face_names=people, class_names=names)
 
-    return MissionRunner(config, robot, navigator, manipulator, perception, events,
-                         Path(config["daemon"]["state_dir"]), vocabulary, _voice(config), _ears(config))
+    runner = MissionRunner(config, robot, navigator, manipulator, perception, events,
+                           Path(config["daemon"]["state_dir"]), vocabulary, _voice(config), _ears(config))
+    _faces_on_demand(perception, runner, navigator)
+    return runner
+
+
+def _faces_on_demand(perception, runner: MissionRunner, navigator) -> None:
+    """Recognise faces at full rate only while a person is looked for: the mission's person
+    search, or any navigator job whose target is a person (``fetchctl approach person:NAME``);
+    see :mod:`fetchd.perception.face_demand` for why."""
+    faces = getattr(perception, "faces", None)
+    if faces is None:
+        return
+    from ..perception.face_demand import FacesOnDemand
+    from ..targets import Kind, Target
+
+    def wanted() -> bool:
+        if runner.effects.person_wanted():
+            return True
+        job = (navigator.status() or {}).get("job") or {}
+        target = job.get("target")
+        return bool(target) and Target.parse(target).kind is Kind.PERSON
+
+    perception.faces = FacesOnDemand(faces, wanted)
 
 
 def _voice(config: Mapping[str, Any]) -> Callable[[str], None]:

@@ -15,19 +15,35 @@ stale by the machine. Which job an event belongs to:
 A request that raises (busy, e-stop latched, a bad point) is answered at once
 with :class:`~.inputs.EffectRefused`. Nothing here blocks on the robot: every
 request returns as soon as the job is started.
+
+An approach to a person in mapped mode is a :class:`~.person_search.PersonSearch`
+(several navigator jobs: explore, go to look-outs at the people seen, look,
+close in); its navigation and detection events are handed to the mission
+thread as :class:`Deferred` calls, since the navigator publishes while holding
+its lock and must not be called back from inside an event.
 """
 
 from __future__ import annotations
 
 import logging
 import threading
+from dataclasses import dataclass
 from typing import Any, Callable
 
 from ..errors import FetchdError
+from ..targets import Kind, Target
 from . import actions as A
 from . import inputs as I
+from .person_search import PersonSearch
 
 log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Deferred:
+    """A call the runner makes on the mission thread (queued with the machine's inputs)."""
+
+    fn: Callable[[], None]
 
 
 class Effects:
@@ -45,6 +61,7 @@ class Effects:
         self._lock = threading.Lock()
         self._nav: tuple[int, str] | None = None          # (seq, target text) awaiting a result
         self._manip: tuple[int, int] | None = None        # (seq, lowest job id that is ours)
+        self._search: PersonSearch | None = None            # the running person search, if any
         #: pictures (maps, grasp pictures) the current job's effects produced, for its report
         self.pictures: list[str] = []
 
@@ -61,7 +78,14 @@ class Effects:
     def _run(self, a) -> None:
         if isinstance(a, A.StartApproach):
             self._arm_nav(None)
-            self.navigator.approach(a.target, a.mode)
+            if Target.parse(a.target).kind is Kind.PERSON and a.mode == "mapped":
+                search = PersonSearch(self.navigator, lambda: self.robot.pose, a.target, a.mode,
+                                      lambda: self.perception.best(a.target) is not None)
+                search.start(list((self.perception.status() or {}).get("targets") or ()))
+                with self._lock:
+                    self._search = search
+            else:
+                self.navigator.approach(a.target, a.mode)
             self._arm_nav((a.seq, a.target))
         elif isinstance(a, A.GoTo):
             self._arm_nav(None)
@@ -89,6 +113,10 @@ class Effects:
         else:
             raise TypeError(f"not a mission action: {type(a).__name__}")
 
+    def person_wanted(self) -> bool:
+        """Whether a person search runs (face recognition is then wanted at full rate)."""
+        return self._search is not None
+
     def stop_all(self) -> None:
         """Disarm, then end whatever the mission started (their results are then stale)."""
         self._arm_nav(None)
@@ -101,6 +129,8 @@ class Effects:
     def _arm_nav(self, value) -> None:
         with self._lock:
             self._nav = value
+            if value is None:
+                self._search = None
 
     def _start_manip(self, seq: int, request: Callable[[], Any]) -> None:
         with self._lock:
@@ -118,17 +148,57 @@ class Effects:
             self.feed(I.EStop(str(ev.get("reason") or "e-stop")) if ev.get("latched") else I.EStopReset())
         elif kind == "detection":
             name = str(ev.get("class", ""))
-            if name.startswith("person:"):
-                pos = ev.get("position")
+            search = self._search
+            if search is not None and (name == "person" or name.startswith("person:")):
+                self.feed(Deferred(lambda: self._search_call(search, None, lambda: search.on_detection(ev))))
+            if name.startswith("person:") and ev.get("name") != "unknown":
+                pos = ev.get("world") or ev.get("position")
                 self.feed(I.FaceRecognised(name.split(":", 1)[1],
                                            None if not pos else (float(pos[0]), float(pos[1]))))
+
+    def _search_call(self, search: PersonSearch, seq: int | None, call: Callable[[], None]) -> None:
+        """On the mission thread: ``call`` into ``search`` if it still runs; a request it makes
+        that raises is the refusal of the approach it serves."""
+        with self._lock:
+            armed = self._nav
+            if self._search is not search or armed is None or (seq is not None and armed[0] != seq):
+                return
+        try:
+            call()
+        except (FetchdError, ValueError) as exc:
+            log.warning("mission: person search refused: %s", exc)
+            self._arm_nav(None)
+            self.feed(I.EffectRefused(armed[0], str(exc)))
 
     def _on_navigation(self, ev: dict) -> None:
         with self._lock:
             armed = self._nav
+            search = self._search
         if armed is None:
             return
         seq, target = armed
+        if search is not None:
+            if search.replacing:      # the result of a job the search's own request replaced
+                return
+            self.feed(Deferred(lambda: self._search_call(search, seq, lambda: self._searched(search, seq, ev))))
+            return
+        self._nav_event(seq, target, ev)
+
+    def _searched(self, search: PersonSearch, seq: int, ev: dict) -> None:
+        """A navigation event of a person search, on the mission thread."""
+        if ev.get("state") == "fallback":
+            if search.on_fallback():
+                self.feed(I.NavFallback(seq, str(ev.get("reason", ""))))
+            return
+        if "result" not in ev:
+            if ev.get("state") == "progress":
+                search.on_progress()
+            return
+        final = search.on_result(ev)
+        if final is not None:
+            self._nav_event(seq, search.target, dict(final))
+
+    def _nav_event(self, seq: int, target: str, ev: dict) -> None:
         if ev.get("state") == "fallback":
             self.feed(I.NavFallback(seq, str(ev.get("reason", ""))))
             return

@@ -29,7 +29,7 @@ from ..errors import CommandRejected, FetchdError
 from . import inputs as I
 from . import machine
 from .command import Command, Destination, ParseError
-from .effects import Effects
+from .effects import Deferred, Effects
 from .journal import Journal, default_path
 from .report import write_report
 
@@ -199,6 +199,8 @@ class MissionRunner:
             try:
                 if isinstance(inp, tuple):      # a wake-up: start the next job if idle
                     self._start_next()
+                elif isinstance(inp, Deferred):  # the effects' work for the mission thread
+                    inp.fn()
                 else:
                     self._step(inp)
                     if isinstance(inp, I.Tick):

@@ -105,6 +105,8 @@ def _overrides() -> dict:
 
 
 def _check_delivered(ep, kind: str) -> None:
+    print(f"\n{kind} delivery: {ep.result} ({ep.cause}) in {ep.sim_time:.1f} s of sim time, "
+          f"{ep.wall_time:.1f} s of wall time; phases {' '.join(ep.phases)}")
     assert ep.result == "done", f"{ep.cause} in {ep.phase}: {ep.reason}"
     assert ep.delivery.kind == kind and ep.delivery.object == "banana_1"
     assert ep.delivery.delivered and not ep.delivery.held, ep.delivery.verdict
@@ -137,12 +139,20 @@ def test_say_put_the_banana_in_the_banana_bin_drops_it_in_the_tag_bin():
 
 @pytest.mark.slow
 @pytest.mark.timeout(2400)
-def test_fetch_the_banana_to_the_astronaut_hands_it_over():
-    """The world's people are enrolled in the sim face set by default: ``person:astronaut``."""
+def test_say_take_the_banana_to_the_astronaut_hands_it_over():
+    """The world's people are enrolled in the sim face set by default (astronaut, grace_hopper).
+    The astronaut stands in the kitchen, two rooms from the banana, facing the door: the person
+    search must look at the bodies it sees from face-recognition range, recognise her face,
+    close in to hand-over distance, hold the object out and let go on the hand-over timeout."""
     from fetchd.testing.mission_episode import run_mission
-    ep = run_mission(fetchctl("fetch", "banana", "--to", "person:astronaut"), _overrides())
+    # the real camera's 640x480: at the 320x240 of the other tests a face is recognised only
+    # from 1.3 to 2.0 m, at 640x480 out to 3 m, which a look-out at a body estimate that an
+    # occluder moved needs (see fetchd.mission.person_search)
+    over = sim_overrides("home-1", width=640, height=480, extra={"tags": {"destinations": BINS}})
+    ep = run_mission(fetchctl("say", "take the banana to the astronaut"), over)
     assert ep.command["destination"] == {"kind": "person", "name": "astronaut"}
     _check_delivered(ep, "person")
+    assert "released: nobody took it" in ep.reason, ep.reason       # the hand-over timeout let go
 
 
 @pytest.mark.slow
