@@ -13,8 +13,8 @@ the cluster's clear, reachable cell nearest the centroid. A cluster is rejected,
   already sees it; driving there reveals nothing);
 * its goal is within ``frontier_obstacle_clearance`` of an occupied cell (a
   goal the robot could not stand on, or would stand on only by brushing a wall);
-* its goal is not in the robot's connected component of traversable cells
-  (free and outside the inflated obstacles) — unreachable;
+* its goal is not in the robot's 4-connected component of traversable cells
+  (free and outside the inflated obstacles: what the planner reaches) — unreachable;
 * its goal lies within ``frontier_blacklist_radius`` of a blacklisted goal.
 
 The rest are scored by the unknown area (m²) within ``frontier_unknown_radius``
@@ -130,7 +130,9 @@ def find_frontiers(free: np.ndarray, unknown: np.ndarray, occupied: np.ndarray,
     comp = None
     if 0 <= rr < h and 0 <= rc < w:
         traversable[rr, rc] = True  # the robot stands here, whatever the map thinks
-        _, comp = cv2.connectedComponents(traversable.astype(np.uint8), connectivity=8)
+        # 4-connected: A* moves diagonally only past a free side cell, so what it reaches is exactly
+        # the 4-connected component (an 8-connected one would call a corner-to-corner pinch reachable)
+        _, comp = cv2.connectedComponents(traversable.astype(np.uint8), connectivity=4)
         robot_label = int(comp[rr, rc])
     unknown_area = _disk_sum(unknown, cfg.frontier_unknown_radius / res) * res * res
     robot_xy = cell_to_world(rr, rc)

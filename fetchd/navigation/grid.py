@@ -247,7 +247,9 @@ class OccupancyGrid:
         if last is not None and math.hypot(x - last[0], y - last[1]) <= TRAIL_MAX_STEP:
             r0, c0 = self.world_to_cell(*last)
             if self.in_bounds(r0, c0) and self.in_bounds(r, c):
-                cv2.line(self.trail, (c0, r0), (c, r), 1, 1, cv2.LINE_8)
+                # 4-connected: A* steps diagonally only past a free side cell, so an 8-connected
+                # diagonal trail through the inflation would be one it cannot follow
+                cv2.line(self.trail, (c0, r0), (c, r), 1, 1, cv2.LINE_4)
         k = self._swept_kernel.shape[0] // 2
         n = self.size
         r0, r1, c0, c1 = max(r - k, 0), min(r + k + 1, n), max(c - k, 0), min(c + k + 1, n)

@@ -27,6 +27,7 @@ class Job:
     recover_until: float = -1.0
     tilt: float = LOW_TILT
     reactive_stops: int = 0
+    backouts: int = 0                          # times a goto/home backed out of the inflated margin
     restarts: int = 0
     creep_best: float | None = None
     creep_since: float = 0.0

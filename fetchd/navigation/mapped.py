@@ -24,8 +24,9 @@ from .frontiers import find_frontiers
 from .job import Job
 from .outcome import Cause
 from .reactive import forward_clearance
-from .route import plan_crossing, plan_route, traversable
+from .route import clear_of_obstacles, plan_crossing, plan_route, traversable
 from .sighting import Sighting
+from .squeeze import plan_squeeze, squeeze_traversable
 from .target_kinds import kind_of
 from .trail import retrace
 
@@ -55,6 +56,8 @@ CREEP_TIMEOUT = 15.0
 MAX_TRAVEL_STOPS = 8
 #: times an approach that lost sight of its target restarts from perception's estimate
 MAX_APPROACH_RESTARTS = 3
+#: times a goto or home backs straight out of the inflated margin (BACKUP_TIME each) before planning
+MAX_BACKOUTS = 3
 
 
 def _at_estimate(now: float, target) -> Sighting:
@@ -123,6 +126,12 @@ class MappedBehaviours:
         job.reactive_stops = 0
         if len(self.report.frontiers) > MAX_PLANS_PER_CYCLE:
             return stop("stop", "no path to the best frontiers yet; trying the next ones")
+        # A gap the robot fits but the planner's margin shuts (a doorway split by a wall that ends
+        # in it, a door frame drawn a cell thick at a slant) leaves a whole room's frontiers
+        # unreachable: squeeze through it, keeping only the robot's own clearance (:mod:`.squeeze`).
+        cmd = self._squeeze_to_frontier(job, pose, now, ~blocked, sighting_xy)
+        if cmd is not None:
+            return cmd
         # Nothing passed the filters. Views through a doorway are thin fans of rays, whose far
         # frontiers are small, hug the door frame, or are cut off from the robot's free space
         # (the floor just past a door seen at a slant was never in view, and a few stray hits on
@@ -154,7 +163,7 @@ class MappedBehaviours:
                     if r.reason != "too_close" and r.size >= FALLBACK_MIN_CELLS]
         if start is None or not rejected:
             return []
-        _, comp = cv2.connectedComponents((~blocked).astype(np.uint8), connectivity=8)
+        _, comp = cv2.connectedComponents((~blocked).astype(np.uint8), connectivity=4)   # as A* moves
         rr, cc = np.nonzero(comp == comp[start])
         xs, ys = grid.cell_to_world(rr, cc)
         in_range = self.cfg.ray_max
@@ -172,6 +181,30 @@ class MappedBehaviours:
             out.append((r.size, spot, f"looking closer at {article} {what} frontier at ({r.goal[0]:.2f}, "
                                       f"{r.goal[1]:.2f}): going to"))
         return sorted(out, key=lambda g: (-g[0], math.hypot(g[1][0] - pose.x, g[1][1] - pose.y)))
+
+    def _squeeze_to_frontier(self, job: Job, pose: Pose2D, now: float, normal: np.ndarray,
+                             sighting_xy: tuple[float, float] | None) -> Command | None:
+        """Set out through a narrow gap for the best frontier that passes the filters only when
+        the robot may squeeze (:func:`.squeeze.squeeze_traversable`); a few tried a cycle, each
+        failure blacklisted; followed to the end like a look-out, then blacklisted."""
+        grid = self.grid
+        tight = squeeze_traversable(grid)
+        report = find_frontiers(grid.free() | grid.swept, grid.unknown() & ~grid.swept, grid.occupied(),
+                                grid.world_to_cell(pose.x, pose.y), self.cfg,
+                                cell_to_world=grid.cell_to_world, blacklist=self.blacklist,
+                                sighting=sighting_xy, traversable=tight)
+        for f in report.frontiers[:FALLBACK_TRIES]:
+            route = plan_squeeze(grid, (pose.x, pose.y), f.goal, normal=normal)
+            if route.ok:
+                job.goal_frontier = f.goal
+                job.goal_is_fallback = True
+                self.path = route.waypoints
+                self.follower.set_path(route.waypoints)
+                self.blacklist.pursue(f.goal, now, math.hypot(f.goal[0] - pose.x, f.goal[1] - pose.y))
+                return stop("plan", f"squeezing through a narrow gap to a frontier at "
+                                    f"({f.goal[0]:.2f}, {f.goal[1]:.2f})")
+            self.blacklist.add(f.goal, now, f"no path even squeezing: {route.reason}")
+        return None
 
     def _cross_to_frontier(self, job: Job, pose: Pose2D, now: float) -> Command | None:
         """Set out across unknown or uncertain cells for the biggest rejected frontier that has
@@ -213,14 +246,18 @@ class MappedBehaviours:
 
     def _travel(self, job: Job, pose: Pose2D, now: float, clearance: float,
                 goal: tuple[float, float], reach: float) -> Command:
-        """Go to ``goal``: through known free space; failing that across the unknown at a cost;
-        and, going home, back along the trail the robot drove (:mod:`.trail`)."""
+        """Go to ``goal``: through known free space; failing that through a gap narrower than the
+        margin (:mod:`.squeeze`), or across the unknown at a cost; and, going home, back along the
+        trail the robot drove (:mod:`.trail`)."""
         if job.phase == "plan" or not self.follower.remaining:
             if math.hypot(goal[0] - pose.x, goal[1] - pose.y) <= max(reach, self.cfg.waypoint_tolerance):
                 return stop("reached", f"at ({goal[0]:.2f}, {goal[1]:.2f})")
             if job.reactive_stops > MAX_TRAVEL_STOPS:
                 return failed(Cause.BLOCKED, f"{job.reactive_stops} reactive stops on the way to "
                                              f"({goal[0]:.2f}, {goal[1]:.2f})")
+            backout = self._back_out(job, pose, now)
+            if backout is not None:
+                return backout
             waypoints, job.route, why = self._route_to(job, pose, goal, reach)
             if waypoints is None:
                 return failed(Cause.UNREACHABLE, f"no path to ({goal[0]:.2f}, {goal[1]:.2f}): {why}")
@@ -235,13 +272,41 @@ class MappedBehaviours:
             job.phase = "plan"
         return cmd
 
+    def _back_out(self, job: Job, pose: Pose2D, now: float) -> Command | None:
+        """Back straight out of the inflated margin before planning a trip, while the floor behind
+        is floor the robot has swept (``MAX_BACKOUTS`` times at most); None when there is no need.
+
+        An approach creeps up to its target inside the margin of what the target stands on or
+        next to; a plan from there starts along that obstacle, and the reactive check stops
+        every try (seen in the simulator: a return home that never left the banana's side).
+        The way out is the way the robot came in, backwards, over cells its footprint swept.
+        """
+        grid = self.grid
+        if job.backouts >= MAX_BACKOUTS:
+            return None
+        r, c = grid.world_to_cell(pose.x, pose.y)
+        if not grid.in_bounds(r, c) or clear_of_obstacles(grid)[r, c]:   # (the trail runs in it)
+            return None
+        back = -BACKUP_SPEED * BACKUP_TIME
+        br, bc = grid.world_to_cell(pose.x - back * math.cos(pose.theta), pose.y - back * math.sin(pose.theta))
+        if not grid.in_bounds(br, bc) or not grid.swept[br, bc] or grid.occupied()[br, bc]:
+            return None
+        job.backouts += 1
+        job.recover_until = now + BACKUP_TIME
+        return Command("drive", BACKUP_SPEED, 0.0, self.cfg.command_duration,
+                       f"backing out of the obstacles' margin before planning ({job.backouts} of {MAX_BACKOUTS})")
+
     def _route_to(self, job: Job, pose: Pose2D, goal, reach: float):
-        """``(waypoints or None, route kind, why)``: the first of map, crossing and (home) trail."""
+        """``(waypoints or None, route kind, why)``: the first of map, squeeze (:mod:`.squeeze`),
+        crossing and (home) trail."""
         start = (pose.x, pose.y)
         route = plan_route(self.grid, start, goal, reach=reach)
         if route.ok:
             return route.waypoints, "map", ""
         why = route.reason
+        squeeze = plan_squeeze(self.grid, start, goal, reach=reach)
+        if squeeze.ok:
+            return squeeze.waypoints, "squeeze", f"no path with the full margin ({why})"
         crossing = plan_crossing(self.grid, start, goal, reach=reach)
         if crossing.ok:
             return crossing.waypoints, "crossing", f"no path through known free space ({why})"
@@ -287,8 +352,10 @@ class MappedBehaviours:
             # a centred sighting at the estimate makes the fresh approach plan to it now
             cmd = approach.update(now, pose, _at_estimate(now, confirmed))
         if cmd.kind == "plan":
-            route = plan_route(self.grid, (pose.x, pose.y), cmd.goal,
-                               reach=kind_of(job.target, self.cfg).standoff + 0.35)
+            reach = kind_of(job.target, self.cfg).standoff + 0.35
+            route = plan_route(self.grid, (pose.x, pose.y), cmd.goal, reach=reach)
+            if not route.ok:   # seen through a gap the full margin shuts: squeeze through it
+                route = plan_squeeze(self.grid, (pose.x, pose.y), cmd.goal, reach=reach)
             if not route.ok:
                 # no path yet: keep exploring, preferring frontiers near the sighting
                 approach.request_replan()

@@ -44,13 +44,16 @@ class WorldPlan:
 
 def plan_path(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float, float], cfg: Mapping, *,
               blocked: np.ndarray | None = None, goal_radius: float = 0.0,
-              certain_only: bool = False, weights: np.ndarray | None = None) -> WorldPlan:
+              certain_only: bool = False, weights: np.ndarray | None = None,
+              simplify_blocked: np.ndarray | None = None) -> WorldPlan:
     """Plan from world ``start`` to world ``goal``.
 
     ``goal_radius`` (m) lets the goal move to the nearest free cell within that
     distance (an approach passes the standoff); ``blocked`` overrides the
     inflated grid (a caller that also blocks unknown space passes its own); ``weights``
-    prices each cell's step (:func:`~.astar.plan`).
+    prices each cell's step (:func:`~.astar.plan`). ``simplify_blocked`` (default ``blocked``) is
+    what a shortcut between waypoints may not cross; the path's own cells always may be crossed,
+    so a path that must pass costly cells keeps to them rather than cut a corner through them.
     """
     cfg = section(cfg)
     res = grid.resolution
@@ -68,9 +71,14 @@ def plan_path(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float
     res_ = astar.plan(blocked, s_cell, g_cell, cfg.astar_max_expansions, weights=weights)
     if not res_.ok:
         return WorldPlan(res_.status, expansions=res_.expansions, reason=res_.reason)
-    cells = astar.simplify(res_.path, blocked, cfg.waypoint_spacing / res)
+    if simplify_blocked is None:
+        simplify_blocked = blocked
+    else:
+        simplify_blocked = simplify_blocked.copy()
+        rows, cols = zip(*res_.path)
+        simplify_blocked[list(rows), list(cols)] = False
+    cells = astar.simplify(res_.path, simplify_blocked, cfg.waypoint_spacing / res)
     xs, ys = grid.cell_to_world(np.array([c[0] for c in cells]), np.array([c[1] for c in cells]))
     waypoints = [(float(x), float(y)) for x, y in zip(xs, ys)]
     waypoints[0] = (float(start[0]), float(start[1]))
-    return WorldPlan("ok", waypoints, cells, res_.cost * res, res_.expansions,
-                     reason="" if weights is None else "crossing unknown space at a cost")
+    return WorldPlan("ok", waypoints, cells, res_.cost * res, res_.expansions)

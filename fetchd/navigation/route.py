@@ -18,10 +18,14 @@ decides *what* it plans on and *to where*:
   of *uncertain* hits (seen from one viewpoint: a few stray returns on a door
   frame seen at a slant) cost ``UNCERTAIN_COST``, and certain obstacles stay
   walls. The reactive check is the guard on such a path; what the robot sees on
-  the way redraws the map and the next plan.
+  the way redraws the map and the next plan;
+* a gap the robot fits but the full margin shuts is squeezed through with a
+  smaller one (:mod:`~fetchd.navigation.squeeze`).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 
@@ -32,6 +36,10 @@ from .planner import WorldPlan, plan_path
 #: margin of obstacles seen from one viewpoint only
 UNKNOWN_COST = 3.0
 UNCERTAIN_COST = 8.0
+#: step-cost multiplier of a trail cell inside the inflated margin (see plan_route): enough to step off
+#: a trail that hugs a table for the clear floor beside it, low enough that A* (whose expansions grow
+#: with the price of the cells it must cross) still reaches a doorway only the trail keeps open
+TRAIL_COST = 3.0
 
 
 def traversable(grid: OccupancyGrid) -> np.ndarray:
@@ -42,10 +50,15 @@ def traversable(grid: OccupancyGrid) -> np.ndarray:
     inflated edge, and without the extra clearance the reactive corridor (the
     robot's width plus a small margin) would graze every door frame it passes.
     """
-    free = grid.free() | grid.swept
-    radius = grid.cfg.robot_radius + grid.cfg.path_clearance
+    clear = clear_of_obstacles(grid)
     # the trail stays open through inflation, but not through an obstacle seen on it since
-    return (free & ~grid.inflated(radius)) | (grid.trail.astype(bool) & ~grid.occupied())
+    return clear | (grid.trail.astype(bool) & ~grid.occupied())
+
+
+def clear_of_obstacles(grid: OccupancyGrid) -> np.ndarray:
+    """Known free (or swept) cells outside the obstacles inflated by ``robot_radius + path_clearance``."""
+    free = grid.free() | grid.swept
+    return free & ~grid.inflated(grid.cfg.robot_radius + grid.cfg.path_clearance)
 
 
 def plan_route(grid: OccupancyGrid, start: tuple[float, float],
@@ -54,11 +67,21 @@ def plan_route(grid: OccupancyGrid, start: tuple[float, float],
     """Plan through known free space from world ``start`` to ``goal`` (or within ``reach`` of it).
 
     ``blocked`` (``~traversable(grid)``) may be passed in when planning to several
-    goals on the same map, so the inflation is computed once.
+    goals on the same map, so the inflation is computed once. Trail cells inside the
+    inflated margin cost ``TRAIL_COST`` a step and no shortcut crosses them: the trail is
+    there for the doorway whose frame stray hits have grown shut, not to be followed along
+    the table edge the robot crept up to (the reactive check stops it there, seen in the
+    simulator: a return home that never left the target's side).
     """
     if blocked is None:
         blocked = ~traversable(grid)
-    return plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach)
+    clear = clear_of_obstacles(grid)
+    trail_only = ~blocked & ~clear
+    if not trail_only.any():
+        return plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach)
+    weights = np.where(trail_only, TRAIL_COST, 1.0)
+    return plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach, weights=weights,
+                     simplify_blocked=~clear)
 
 
 def crossing_costs(grid: OccupancyGrid) -> tuple[np.ndarray, np.ndarray]:
@@ -76,4 +99,7 @@ def plan_crossing(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[f
                   reach: float = 0.0) -> WorldPlan:
     """Like :func:`plan_route`, but through unknown and uncertain cells at a cost (see above)."""
     blocked, weights = crossing_costs(grid)
-    return plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach, weights=weights)
+    plan = plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach, weights=weights)
+    if plan.ok:
+        return dataclasses.replace(plan, reason="crossing unknown space at a cost")
+    return plan

@@ -86,3 +86,31 @@ def test_goto_fails_unreachable_when_no_way_exists_and_home_has_no_trail(tmp_pat
         job = Job(kind, "mapped", goal=(-2.0, 0.0), phase="plan")
         cmd = nav._travel(job, robot.pose, 0.0, 5.0, (-2.0, 0.0), reach=0.3)
         assert cmd.kind == "failed" and cmd.cause.value == "unreachable", (kind, cmd)
+
+
+def test_a_trip_from_inside_the_margin_first_backs_out_the_way_the_robot_came(tmp_path):
+    """An approach ends inside the inflated margin of the table its target stands on; a home
+    from there first backs straight out over the floor the robot swept coming in (at most
+    MAX_BACKOUTS times), then plans; a robot with unswept floor behind it does not back."""
+    from fetchd.navigation.mapped import BACKUP_SPEED, MAX_BACKOUTS
+    nav, robot, _ = stub_navigator(tmp_path, grid_size=160)
+    g = nav.grid
+    g.log_odds[20:140, 20:140] = -3.0
+    g.log_odds[70:90, 90:110] = 3.0                     # a table east of the robot
+    for i in range(30):                                 # the creep up to it, heading +x
+        g.mark_swept(0.35 + 0.02 * i - 0.6, 0.0)
+    pose = Pose2D(0.35 + 0.02 * 29 - 0.6, 0.0, 0.0)     # 0.15 m short of the table's west side
+    robot.odometry.pose = pose
+    home = (-2.0, 0.0)
+    job = Job("home", "mapped", goal=home, phase="plan")
+    for k in range(MAX_BACKOUTS):
+        cmd = nav._travel(job, pose, 10.0 * k, 5.0, home, reach=0.3)
+        assert cmd.kind == "drive" and cmd.linear == BACKUP_SPEED and cmd.angular == 0.0, cmd.reason
+        assert job.recover_until > 10.0 * k and job.phase == "plan"
+    cmd = nav._travel(job, pose, 100.0, 5.0, home, reach=0.3)
+    assert "backing out" not in cmd.reason and job.phase == "follow", "then it plans"
+    # unswept floor behind: no backing into the unknown
+    g.swept[:] = False
+    job = Job("home", "mapped", goal=home, phase="plan")
+    cmd = nav._travel(job, pose, 0.0, 5.0, home, reach=0.3)
+    assert "backing out" not in cmd.reason
