@@ -257,21 +257,63 @@ class _Placer:
         return None
 
 
+#: a dividing wall ends at least this far from the centre of a door in the wall it meets: half the
+#: door, the wall's own half thickness, and room for a 0.35 m robot to turn through the doorway
+#: (a wall ending inside a doorway cuts it into two gaps, one too narrow for anything)
+DOOR_KEEP_CLEAR = DOOR_WIDTH / 2 + WALL_THICKNESS / 2 + 0.45
+#: the share of a room's length where a dividing wall may go (first try, then the wider fallback)
+SPLIT_SHARE = (0.4, 0.6)
+SPLIT_SHARE_WIDEST = (0.3, 0.7)
+
+
+def _clear_cut(cut: float, lo: float, hi: float, blocked: list[float]) -> float | None:
+    """``cut`` if it is :data:`DOOR_KEEP_CLEAR` from every door centre in ``blocked``, else the
+    nearest position within [lo, hi] that is (rounded to 0.1 m as cuts are), or None."""
+    def clear(c: float) -> bool:
+        return all(abs(c - b) >= DOOR_KEEP_CLEAR for b in blocked)
+
+    if clear(cut):
+        return cut
+    candidates = [c for b in blocked for c in (b - DOOR_KEEP_CLEAR, b + DOOR_KEEP_CLEAR)]
+    candidates = [round(math.floor(c * 10) / 10 if c < cut else math.ceil(c * 10) / 10, 1) for c in candidates]
+    ok = [c for c in candidates if lo <= c <= hi and clear(c)]
+    return min(ok, key=lambda c: abs(c - cut)) if ok else None
+
+
+def _doors_on_line(doors: list, axis: int, at: float, lo: float, hi: float) -> list[float]:
+    """The other coordinate of every door on the wall line ``coord[axis] == at`` between lo and hi."""
+    return [d[1 - axis] for d in doors if abs(d[axis] - at) < 1e-6 and lo < d[1 - axis] < hi]
+
+
 def _split_rooms(rng, rect, depth: int, rooms: list, walls_out: list, doors: list) -> None:
+    """Split ``rect`` in two by a wall with one door, recursively (three levels, rooms of 5 m or
+    less stay whole). A dividing wall never ends inside a door of the wall it meets: it moves
+    along the room (deterministically, no extra draws) or, with no clear place, the room stays whole."""
     x0, y0, x1, y1 = rect
     w, d = x1 - x0, y1 - y0
     if depth >= 3 or max(w, d) < 5.0:
         rooms.append(rect)
         return
     if w >= d:
-        cut = round(float(x0 + w * rng.uniform(0.4, 0.6)), 1)
+        cut = round(float(x0 + w * rng.uniform(*SPLIT_SHARE)), 1)
         door = round(float(rng.uniform(0.5 + DOOR_WIDTH / 2, d - 0.5 - DOOR_WIDTH / 2)), 2)
+        # the new wall (x = cut) ends on the walls y = y0 and y = y1: keep clear of their doors
+        blocked = _doors_on_line(doors, 1, y0, x0, x1) + _doors_on_line(doors, 1, y1, x0, x1)
+        cut = _clear_cut(cut, x0 + w * SPLIT_SHARE_WIDEST[0], x0 + w * SPLIT_SHARE_WIDEST[1], blocked)
+        if cut is None:
+            rooms.append(rect)
+            return
         walls_out.append(((cut, y0, cut, y1), [door]))
         doors.append((cut, y0 + door))
         halves = ((x0, y0, cut, y1), (cut, y0, x1, y1))
     else:
-        cut = round(float(y0 + d * rng.uniform(0.4, 0.6)), 1)
+        cut = round(float(y0 + d * rng.uniform(*SPLIT_SHARE)), 1)
         door = round(float(rng.uniform(0.5 + DOOR_WIDTH / 2, w - 0.5 - DOOR_WIDTH / 2)), 2)
+        blocked = _doors_on_line(doors, 0, x0, y0, y1) + _doors_on_line(doors, 0, x1, y0, y1)
+        cut = _clear_cut(cut, y0 + d * SPLIT_SHARE_WIDEST[0], y0 + d * SPLIT_SHARE_WIDEST[1], blocked)
+        if cut is None:
+            rooms.append(rect)
+            return
         walls_out.append(((x0, cut, x1, cut), [door]))
         doors.append((x0 + door, cut))
         halves = ((x0, y0, x1, cut), (x0, cut, x1, y1))

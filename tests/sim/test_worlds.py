@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from fetchd.sim_driver.truth import GroundTruth
-from fetchd.sim_driver.world_spec import (FIRST_CLASSES, MAX_EXTENT, REACH_FROM_EDGE, TABLE_MAX_HEIGHT,
-                                          TARGET_CLASSES, home_1, make_world, object_name, random_home)
+from fetchd.sim_driver.world_spec import (DOOR_KEEP_CLEAR, FIRST_CLASSES, MAX_EXTENT, REACH_FROM_EDGE,
+                                          TABLE_MAX_HEIGHT, TARGET_CLASSES, _split_rooms, home_1, make_world,
+                                          object_name, random_home)
 
 from .helpers import make_sim
 
@@ -44,18 +45,18 @@ def test_random_homes_meet_the_brief(seed):
 
 
 def test_a_class_added_later_leaves_every_earlier_draw_of_a_seed_unchanged():
-    """Seed 5 with tags 0 and 3, as generated before the sports ball was added (pinned values):
-    the later class is drawn after the people, so only the ball is new."""
+    """Seed 5 with tags 0 and 3 (pinned values, re-pinned when dividing walls were kept clear of
+    doorways): the later class is drawn after the people, so only the ball is new."""
     spec = random_home(5, (0, 3))
     assert [o.cls for o in spec.objects] == [*FIRST_CLASSES, *TARGET_CLASSES[len(FIRST_CLASSES):]]
-    pinned = [("cup_1", 0.793589, 1.14674, 0.0), ("banana_1", 7.258164, 3.963898, 0.38),
-              ("bowl_1", 7.930517, 0.631829, 0.0), ("bottle_1", 1.385556, 4.670631, 0.0)]
+    pinned = [("cup_1", 12.144279, 7.437709, 0.0), ("banana_1", 3.960897, 5.236324, 0.37),
+              ("bowl_1", 7.279826, 3.295176, 0.35), ("bottle_1", 7.41384, 2.170518, 0.0)]
     assert [(o.name, round(o.x, 6), round(o.y, 6), o.z) for o in spec.objects[:4]] == pinned
-    assert [(b.name, round(b.x, 6), round(b.y, 6)) for b in spec.bins] == [("bin_tag0", 11.347138, 9.628554),
-                                                                           ("bin_tag3", 11.044258, 0.983633)]
+    assert [(b.name, round(b.x, 6), round(b.y, 6)) for b in spec.bins] == [("bin_tag0", 10.897477, 7.72613),
+                                                                           ("bin_tag3", 11.267321, 12.232688)]
     assert [(q.name, round(q.x, 6), round(q.y, 6)) for q in spec.people] == [
-        ("person_astronaut", 4.051415, 3.932374), ("person_grace_hopper", 8.206059, 4.467454)]
-    assert spec.robot_start == pytest.approx((2.369619, 1.638139, 1.110172), abs=1e-6)
+        ("person_astronaut", 1.749951, 5.046875), ("person_grace_hopper", 6.343677, 3.951517)]
+    assert spec.robot_start == pytest.approx((2.369619, 1.933953, 1.110172), abs=1e-6)
     assert spec.objects[4].name == object_name("sports ball") == "sports_ball_1"
 
 
@@ -99,3 +100,18 @@ def test_objects_rest_where_the_spec_puts_them(world):
             assert not truth.held_by_gripper(spec.name)
     finally:
         sim.close()
+
+
+@pytest.mark.parametrize("seed", range(1, 41))
+def test_no_dividing_wall_ends_inside_a_doorway(seed):
+    """A wall that ends inside a door of the wall it meets cuts the doorway into two gaps, one too
+    narrow for the robot (13 of seeds 1-20 did): every wall end keeps DOOR_KEEP_CLEAR from every door."""
+    rng = np.random.Generator(np.random.PCG64(seed))
+    size = (round(float(rng.uniform(8.0, MAX_EXTENT)), 1), round(float(rng.uniform(8.0, MAX_EXTENT)), 1))
+    rooms, walls, doors = [], [], []
+    _split_rooms(rng, (0.0, 0.0, *size), 0, rooms, walls, doors)
+    assert len(rooms) >= 2 and len(doors) == len(rooms) - 1
+    ends = [end for seg, _ in walls for end in (seg[:2], seg[2:])]
+    near = [(e, d) for e in ends for d in doors if math.dist(e, d) < DOOR_KEEP_CLEAR - 1e-9]
+    assert not near, f"wall ends inside doorways: {near}"
+    assert doors == list(random_home(seed).doors)
