@@ -342,7 +342,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "vision_slow_dist": Field(1.0, number(0.0, 100.0), "vision mode: speed ramps down linearly inside this distance (m) of the standoff"),
         "vision_roam_legs": Field(4, integer(0, 100), "vision mode: the search ends not_found when this many roaming legs in a row would find nothing unseen to look at (0: fail after the first full turn)"),
         "vision_roam_dist": Field(2.0, number(0.1, 50.0), "vision mode: length of one roaming leg (m)"),
-        "vision_blocked_timeout": Field(5.0, number(0.0, 600.0), "vision mode: seconds stopped by the reactive check, after its detours (at most 4), before giving up"),
+        "vision_blocked_timeout": Field(5.0, number(0.0, 600.0), "vision mode: seconds stopped by the reactive check, after its detours (at most 8), before giving up"),
     },
 }
 

@@ -57,7 +57,7 @@ from .params import section, with_clearance
 from .reactive import forward_clearance
 from .sighting import Sighting
 from .stall import StallWatch
-from .target_kinds import NEAR_RANGE, kind_of
+from .target_kinds import kind_of
 from .vision import VisionNavigator
 
 log = logging.getLogger(__name__)
@@ -149,7 +149,8 @@ class Navigator(MappedBehaviours):
         with self._lock:
             self._begin(Job("approach", mode, target=target))
             self._approach = Approach(self._aim_config(target))
-            self._vision = VisionNavigator(self._aim_config(target)) if mode == "vision" else None
+            self._vision = (VisionNavigator(self._aim_config(target), search_tilt=kind_of(target, self.cfg).tilt)
+                            if mode == "vision" else None)
             return self.status()
 
     def cancel(self, reason: str | None = None, cause: Cause = Cause.CANCELLED) -> dict:
@@ -230,11 +231,7 @@ class Navigator(MappedBehaviours):
 
     def _decide(self, job: Job, frame: RGBDFrame, detections, pose: Pose2D) -> Command:
         now = self.clock.now()
-        if job.kind == "approach" and job.mode == "vision":
-            # vision mode steers by the image alone: keep the target in it down to the standoff
-            # (the mapped approach closes the last metre on its map estimate instead)
-            self._aim_head(job, pose)
-        elif job.kind == "approach":
+        if job.kind == "approach" and job.mode != "vision":
             kind = kind_of(job.target, self.cfg)
             self._tilt(job, kind.scan_tilt if job.phase == "scan" else kind.drive_tilt)
         if now < job.recover_until:
@@ -245,7 +242,12 @@ class Navigator(MappedBehaviours):
             if job.mode == "vision":
                 clearance = forward_clearance(frame, self.cfg,
                                               sighting.box if sighting else None).distance
-                return self._vision.update(now, pose, sighting, clearance)
+                cmd = self._vision.update(now, pose, sighting, clearance)
+                # vision mode steers by the image alone: the head keeps the target centred
+                # vertically down to the standoff (the mapped approach closes the last metre
+                # on its map estimate instead)
+                self._tilt(job, self._vision.head_tilt(sighting, frame))
+                return cmd
             return self._mapped_approach(job, frame, sighting, pose, now)
         clearance = forward_clearance(frame, self.cfg).distance
         if job.kind in ("goto", "home"):
@@ -253,15 +255,6 @@ class Navigator(MappedBehaviours):
         return self._explore(job, pose, now, clearance, sighting_xy=None)
 
     # -- the head ------------------------------------------------------------------------
-    def _aim_head(self, job: Job, pose: Pose2D) -> None:
-        """Tilt further once the target is near, so it stays in the image down to the standoff
-        (further down for an object, further up for a face)."""
-        best = self.perception.best(str(job.target))
-        near = best is not None and math.hypot(best.position[0] - pose.x,
-                                               best.position[1] - pose.y) < NEAR_RANGE
-        kind = kind_of(job.target, self.cfg)
-        self._tilt(job, kind.near_tilt if near else kind.tilt)
-
     def _tilt(self, job: Job, tilt: float) -> None:
         if tilt != job.tilt:
             job.tilt = tilt
@@ -330,7 +323,8 @@ class Navigator(MappedBehaviours):
                      tilt=job.tilt, fallback_from=outcome.to_dict())
         self._job = vision
         self._approach = Approach(self._aim_config(job.target))
-        self._vision = VisionNavigator(self._aim_config(job.target))
+        self._vision = VisionNavigator(self._aim_config(job.target),
+                                       search_tilt=kind_of(job.target, self.cfg).tilt)
         log.info("navigation: mapped approach failed (%s: %s); continuing in vision mode",
                  outcome.cause.value, outcome.reason)
         self.events.publish("navigation", state="fallback", **vision.to_dict(),

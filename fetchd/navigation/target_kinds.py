@@ -38,8 +38,10 @@ class TargetKind:
     """The head tilts (rad) and standoff (m) for one target.
 
     ``scan_tilt`` while turning in place to look around, ``drive_tilt`` while
-    driving in mapped mode, ``tilt``/``near_tilt`` in vision mode (far, and
-    within NEAR_RANGE).
+    driving in mapped mode, ``tilt`` while vision mode searches (its approach
+    then tracks the target's row, :mod:`.vision_tilt`). ``near_tilt`` is the
+    fixed tilt within NEAR_RANGE that tracking replaced, the peer its tests
+    compare against.
     """
 
     kind: str            # object | tag | person

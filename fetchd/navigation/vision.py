@@ -27,12 +27,16 @@ twice. States:
   centre stops forward motion until it is back within ``drift_resume_px`` (the
   same hysteresis as the mapped approach). Within ``standoff`` → ``reached``.
   Between sightings it steers (and re-centres) by the target's last world
-  estimate against odometry rather than repeating the last turn. No sighting
+  estimate against odometry rather than repeating the last turn. Getting no
+  nearer for ``DRIVE_STALL_S`` starts a detour (below). No sighting
   for ``target_lost_timeout`` → back to scanning (carrying on with the
   interrupted scan if the robot got no nearer), or, when the target was near,
-  closing.
-* ``closing`` — the target left the image within ``CLOSE_RANGE`` (the head
-  tilts down there and an object on a table drops out of the top of the view):
+  closing. The head keeps the target centred vertically meanwhile
+  (:meth:`VisionNavigator.head_tilt`, :mod:`.vision_tilt`), so an object on a
+  table stays in view down to the standoff and the stop is on its depth.
+* ``closing`` — the target left the image within ``CLOSE_RANGE`` (rarer now the
+  head follows it, but a box clipped at the image edge, an occluding table edge
+  or a head at its limit still lose it):
   creep to its last estimate by odometry, as the mapped approach closes the
   last metre on its map estimate; reached within the standoff. If it stops
   gaining ground (the target is on the far side of its table) it sidesteps
@@ -44,10 +48,14 @@ twice. States:
   the corridor clears. Blocked for ``DETOUR_AFTER`` with the target's estimate
   known (a door jamb on the straight line to a target seen through the door, a
   chair leg), it tries a *detour*: turn to headings off the line to the target
-  until one's corridor is clear, drive ``DETOUR_DIST`` along it, and approach
-  again — at most ``MAX_DETOURS`` times a search, since with no map it cannot
-  plan a way round. With no detour left (or none open), ``vision_blocked_timeout``
-  seconds blocked fails.
+  until one's corridor is clear (the side the last detour took first, so that
+  several detours in a row go round a table rather than back and forth), drive
+  ``DETOUR_DIST`` along it (a heading that closes before ``DETOUR_FALSE_START``
+  of it — open only in a frame taken on the turn — gives way to the next
+  heading, not to a new detour), and approach again; a detour ends after
+  ``DETOUR_TIME`` whatever it got to. At most ``MAX_DETOURS`` times a search,
+  since with no map it cannot plan a way round. With no detour left (or none
+  open), ``vision_blocked_timeout`` seconds blocked fails.
 * ``reached`` / ``failed`` — terminal; :attr:`reason` says why in words and
   :attr:`cause` as a :class:`~.outcome.Cause`: ``not_found`` after the search,
   ``blocked`` after standing blocked.
@@ -60,14 +68,15 @@ from __future__ import annotations
 import math
 from typing import Mapping
 
-from ..drivers.types import Pose2D, wrap_angle
+from ..drivers.types import Pose2D, RGBDFrame, wrap_angle
 from .commands import Command, stop
 from .coverage import CoverageMemory
 from .outcome import Cause
 from .params import section
 from .sighting import Sighting
-from .target_kinds import NEAR_RANGE
+from .target_kinds import LOW_TILT, NEAR_RANGE
 from .vision_roam import Leg, choose_leg
+from .vision_tilt import TiltTracker, box_row, camera_pitch
 
 #: a corridor obstacle this close to the target's range is the target itself
 TARGET_MARGIN = 0.10
@@ -91,11 +100,20 @@ CLOSE_RANGE = NEAR_RANGE + 0.3
 CLOSE_TURN, CLOSE_ALIGNED = 0.5, 0.3
 #: blocked this long (s) with the target's estimate known: try a detour (at most MAX_DETOURS per
 #: search) before giving up
-DETOUR_AFTER, MAX_DETOURS = 1.0, 4
+DETOUR_AFTER, MAX_DETOURS = 1.0, 8
 #: a detour tries these headings off the line to the target (rad), takes the first whose corridor
 #: is clear DETOUR_OPEN past the reactive stop, and drives DETOUR_DIST along it
 DETOUR_OFFSETS = tuple(math.radians(a) for a in (40, -40, 70, -70, 100, -100))
 DETOUR_OPEN, DETOUR_DIST = 0.4, 0.6
+#: a detour stopped by the reactive check before it went this far (m) did not start: its heading
+#: looked open only in a frame taken on the turn, so the next heading is tried instead
+DETOUR_FALSE_START = 0.1
+#: a detour (turning to its headings and driving one) ends after this long (s) whatever it got to:
+#: wedged against a table it neither turned nor gained ground (the bench saw one take 200 s)
+DETOUR_TIME = 30.0
+#: driving (or centring) that gets no nearer than PROGRESS_M in this long (s) is stuck — pushing a
+#: table edge the reactive check does not see, or a turn that does not converge: go round
+DRIVE_STALL_S = 12.0
 #: closing in that stops short (the target is on the far side of its table) sidesteps further
 #: round the target instead, DETOUR_ROUND along the first open of these headings off the line to it
 ROUND_OFFSETS = tuple(math.radians(a) for a in (90, -90, 120, -120))
@@ -105,7 +123,7 @@ DETOUR_ROUND = 0.9
 class VisionNavigator:
     """``update(now, pose, sighting, clearance)`` each cycle; ``sighting`` None when none is new."""
 
-    def __init__(self, cfg: Mapping) -> None:
+    def __init__(self, cfg: Mapping, search_tilt: float = LOW_TILT) -> None:
         cfg = section(cfg)
         self.scan_rate = cfg.vision_scan_rate
         self.speed = cfg.vision_speed
@@ -123,6 +141,7 @@ class VisionNavigator:
         self.roam_legs = cfg.vision_roam_legs
         self.roam_dist = cfg.vision_roam_dist
         self.memory = CoverageMemory()
+        self.head = TiltTracker(search_tilt, cfg.drift_stop_px, cfg.drift_resume_px)
         self.state = "scanning"
         self.reason = ""
         self.cause: Cause | None = None
@@ -144,6 +163,10 @@ class VisionNavigator:
         self._probes: list[float] = []                 # detour headings still to try (absolute)
         self._detour_from: tuple[float, float] | None = None   # where the detour's drive began
         self._detour_dist = DETOUR_DIST
+        self._detour_until = math.inf
+        self._detour_line = 0.0                        # the line to the target a detour started from
+        self._approach_progress: tuple[float, float] | None = None   # (time, nearest range) driving
+        self._side = 1.0                               # +1 left of that line first, -1 right
 
     def update(self, now: float, pose: Pose2D, sighting: Sighting | None,
                clearance: float = math.inf) -> Command:
@@ -171,6 +194,17 @@ class VisionNavigator:
             return self._scan(pose, clearance)
         return self._drive(now, pose, clearance, fresh=sighting is not None)
 
+    def head_tilt(self, sighting: Sighting | None, frame: RGBDFrame) -> float:
+        """The head tilt to ask for after this cycle's :meth:`update` (see :mod:`.vision_tilt`):
+        the search tilt while scanning or roaming, else the target's row kept near the centre row
+        of ``frame`` (the frame the sighting came from)."""
+        if self.state in ("scanning", "roaming"):
+            return self.head.search_tilt()
+        if sighting is None or sighting.box is None:
+            return self.head.tilt
+        intr = frame.intrinsics
+        return self.head.follow(box_row(sighting.box), intr.cy, intr.fy, camera_pitch(frame.camera_pose))
+
     def _range(self, pose: Pose2D, fresh: bool) -> float | None:
         """The target's range: the sighting's own when fresh, else from its estimate by odometry."""
         if not fresh and self.goal is not None:
@@ -190,11 +224,13 @@ class VisionNavigator:
         if math.hypot(pose.x - x, pose.y - y) <= RESUME_RADIUS:
             self.state, self._last_theta = "scanning", pose.theta
             self._blocked_since, self._centring = None, False
+            self._approach_progress = None
             return
         self._enter_scan(pose)
 
     def _enter_scan(self, pose: Pose2D) -> None:
         self.state = "scanning"
+        self._approach_progress = None
         self._scan_from = (pose.x, pose.y)
         self._scanned = 0.0
         self._last_theta = pose.theta
@@ -273,7 +309,7 @@ class VisionNavigator:
         self.state = "blocked"
         if (now - self._blocked_since >= min(DETOUR_AFTER, self.blocked_timeout)
                 and self.goal is not None and self.detours < MAX_DETOURS):
-            return self._start_detour(pose, DETOUR_OFFSETS, DETOUR_DIST,
+            return self._start_detour(now, pose, DETOUR_OFFSETS, DETOUR_DIST,
                                       f"obstacle {clearance:.2f} m ahead; looking for a way round")
         if now - self._blocked_since >= self.blocked_timeout:
             return self._end("failed", f"blocked {clearance:.2f} m ahead for "
@@ -286,6 +322,15 @@ class VisionNavigator:
         rng = self._range(pose, fresh)
         if rng is not None and rng <= self.standoff:
             return self._end("reached", f"target {rng:.2f} m away, within the {self.standoff:g} m standoff")
+        if rng is not None:
+            gained = self._approach_progress
+            if gained is None or rng < gained[1] - PROGRESS_M:
+                self._approach_progress = (now, rng)
+            elif (now - gained[0] > DRIVE_STALL_S and self.goal is not None
+                  and self.detours < MAX_DETOURS):
+                self._approach_progress = None
+                return self._start_detour(now, pose, DETOUR_OFFSETS, DETOUR_DIST,
+                                          f"no nearer than {rng:.2f} m in {DRIVE_STALL_S:g} s; going round")
         if self._blocking(clearance, rng):
             return self._blocked(now, pose, clearance)
         self._blocked_since = None
@@ -310,10 +355,16 @@ class VisionNavigator:
                        "driving towards the target" + (f", {rng:.2f} m away" if rng is not None else ""))
 
     # -- going round ------------------------------------------------------------------
-    def _start_detour(self, pose: Pose2D, offsets: tuple[float, ...], dist: float, why: str) -> Command:
+    def _start_detour(self, now: float, pose: Pose2D, offsets: tuple[float, ...], dist: float,
+                      why: str) -> Command:
         self.detours += 1
+        self._detour_until = now + DETOUR_TIME
+        self._approach_progress = None
         to_goal = math.atan2(self.goal[1] - pose.y, self.goal[0] - pose.x)
-        self._probes = [wrap_angle(to_goal + a) for a in offsets]
+        # the side the last detour went first: going round a table is several detours one way,
+        # and alternating sides undoes them
+        self._probes = [wrap_angle(to_goal + self._side * a) for a in offsets]
+        self._detour_line = to_goal
         self._detour_dist = dist
         self._detour_from, self._progress = None, None
         self.state = "detour"
@@ -322,6 +373,9 @@ class VisionNavigator:
     def _detour(self, now: float, pose: Pose2D, clearance: float) -> Command:
         """Turn to each probe heading in turn; drive DETOUR_DIST along the first that is open,
         then go back to the approach (steering by the estimate until the target is in view)."""
+        if now > self._detour_until:
+            self.state, self._blocked_since, self._progress = "driving", None, None
+            return stop("stop", f"no way round found in {DETOUR_TIME:g} s; approaching again")
         if self._detour_from is None:
             if not self._probes:
                 self.state = "blocked"    # nowhere open: stand, and give up at the timeout
@@ -336,6 +390,7 @@ class VisionNavigator:
                 return stop("stop", f"{clearance:.2f} m clear at {math.degrees(heading):.0f} deg; "
                                     "not that way round")
             self._detour_from = (pose.x, pose.y)
+            self._side = 1.0 if wrap_angle(heading - self._detour_line) >= 0.0 else -1.0
         heading = self._probes[0]
         gone = math.hypot(pose.x - self._detour_from[0], pose.y - self._detour_from[1])
         stuck = False
@@ -344,6 +399,12 @@ class VisionNavigator:
         elif now - self._progress[0] >= PROGRESS_S:
             stuck = gone - self._progress[1] < PROGRESS_M
             self._progress = (now, gone)
+        if clearance < self.stop_dist and gone < DETOUR_FALSE_START:
+            # the heading looked open while turning onto it, but is not: try the next one
+            self._probes.pop(0)
+            self._detour_from, self._progress = None, None
+            return stop("stop", f"{clearance:.2f} m clear at {math.degrees(heading):.0f} deg after all; "
+                                "not that way round")
         if gone >= self._detour_dist or clearance < self.stop_dist or stuck:
             self.state, self._blocked_since, self._progress = "driving", None, None
             return stop("stop", f"went {gone:.1f} m round the obstacle; approaching again")
@@ -363,7 +424,7 @@ class VisionNavigator:
             self._progress = (now, distance)
         elif now - self._progress[0] > PROGRESS_S:
             if self.detours < MAX_DETOURS:
-                return self._start_detour(pose, ROUND_OFFSETS, DETOUR_ROUND,
+                return self._start_detour(now, pose, ROUND_OFFSETS, DETOUR_ROUND,
                                           f"cannot close in further than {distance:.2f} m; going round")
             self._enter_scan(pose)
             return stop("stop", f"cannot close in further than {distance:.2f} m on the estimate; "

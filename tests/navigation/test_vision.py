@@ -10,7 +10,8 @@ from fetchd.drivers.types import Pose2D, wrap_angle
 from fetchd.navigation.coverage import CoverageMemory
 from fetchd.navigation.outcome import Cause
 from fetchd.navigation.sighting import Sighting
-from fetchd.navigation.vision import CLOSE_RANGE, MAX_DETOURS, VisionNavigator
+from fetchd.navigation.vision import (CLOSE_RANGE, DETOUR_TIME, DRIVE_STALL_S, MAX_DETOURS, ROAM_ALIGNED,
+                                     VisionNavigator)
 from fetchd.navigation.vision_openings import openings
 from fetchd.navigation.vision_roam import choose_leg
 
@@ -283,6 +284,81 @@ def test_blocked_goes_round_on_the_first_open_side_then_gives_up_when_nothing_is
             break
         pose, t = kinematic(pose, cmd, 0.1), t + 0.1
     assert cmd.cause is Cause.BLOCKED and v.detours == MAX_DETOURS
+
+
+def test_a_detour_heading_that_closes_as_soon_as_it_starts_tries_the_next_without_using_a_detour():
+    """A probe heading looked open in a frame taken on the turn but is not (the bench's "went 0.0 m
+    round the obstacle", twice in one search): the next heading is tried within the same detour."""
+    v = VisionNavigator(cfg(reactive_stop_dist=0.4, vision_blocked_timeout=5.0, max_turn_rate=1.0))
+    pose, t = Pose2D(), 0.0
+    left, right = math.radians(40), math.radians(-40)
+    opened = []                       # 40 deg left reads open once, then blocked; right is open
+    def clear(p):
+        if abs(wrap_angle(p.theta - left)) <= ROAM_ALIGNED and not opened:   # the aligned frame
+            opened.append(t)
+            return 2.0
+        return 2.0 if abs(wrap_angle(p.theta - right)) < 0.2 else 0.39
+    reasons = []
+    for _ in range(400):
+        cmd = v.update(t, pose, seen(t, world=(3.0, 0.0), rng=math.hypot(3 - pose.x, pose.y)),
+                       clearance=clear(pose))
+        reasons.append(cmd.reason)
+        if "round the obstacle; approaching" in cmd.reason:
+            break
+        pose, t = kinematic(pose, cmd, 0.1), t + 0.1
+    assert opened and any("after all" in r for r in reasons), "the false start was noticed"
+    assert v.state == "driving" and v.detours == 1, "and cost no detour"
+    assert pose.y < -0.3 and math.hypot(pose.x, pose.y) == pytest.approx(0.6, abs=0.05), "went right"
+
+
+def test_the_next_detour_tries_the_side_the_last_one_took_first():
+    """Going round a table takes several detours one way; alternating sides would undo them."""
+    v = VisionNavigator(cfg(reactive_stop_dist=0.4, vision_blocked_timeout=5.0, max_turn_rate=1.0))
+    pose, t = Pose2D(), 0.0
+    clear = lambda p: 2.0 if abs(wrap_angle(p.theta + math.radians(40))) < 0.2 else 0.39   # right open
+    for _ in range(400):
+        cmd = v.update(t, pose, seen(t, world=(3.0, 0.0), rng=math.hypot(3 - pose.x, pose.y)),
+                       clearance=clear(pose))
+        if "round the obstacle; approaching" in cmd.reason:
+            break
+        pose, t = kinematic(pose, cmd, 0.1), t + 0.1
+    assert v.detours == 1 and pose.y < -0.3
+    pose = Pose2D(pose.x, pose.y, math.atan2(-pose.y, 3.0 - pose.x))    # facing the target again
+    for _ in range(50):
+        cmd = v.update(t, pose, seen(t, world=(3.0, 0.0), rng=2.5), clearance=0.39)
+        t += 0.1
+        if v.state == "detour" and cmd.angular != 0.0:
+            break
+    assert v.detours == 2 and cmd.angular < 0.0, "turns right first this time too"
+
+
+def test_a_detour_that_gets_nowhere_ends_after_its_time():
+    v = VisionNavigator(cfg(reactive_stop_dist=0.4, vision_blocked_timeout=60.0))
+    t = 0.0
+    while v.state != "detour" and t < 5.0:
+        v.update(t, Pose2D(), seen(t, world=(3.0, 0.0), rng=3.0), clearance=0.39)
+        t += 0.1
+    assert v.state == "detour"
+    while v.state == "detour" and t < 60.0:
+        cmd = v.update(t, Pose2D(), None, clearance=5.0)     # wedged: it never turns
+        t += 0.1
+    assert v.state == "driving" and "no way round found" in cmd.reason
+    assert t == pytest.approx(1.0 + DETOUR_TIME, abs=0.5)
+
+
+def test_driving_that_gets_no_nearer_goes_round():
+    """Commanded on but no nearer (pushing a table edge the reactive check misses): a detour."""
+    v = VisionNavigator(cfg(reactive_stop_dist=0.4))
+    t, cmd = 0.0, None
+    while t < DRIVE_STALL_S + 5.0 and v.state == "driving" or t == 0.0:
+        cmd = v.update(t, Pose2D(), seen(t, world=(2.0, 0.0), rng=2.0), clearance=5.0)
+        t += 0.2
+    assert v.state == "detour" and "no nearer than 2.00 m" in cmd.reason and v.detours == 1
+    assert t == pytest.approx(DRIVE_STALL_S, abs=0.5)
+    v = VisionNavigator(cfg(reactive_stop_dist=0.4))
+    for k in range(200):                                   # closing in steadily: no detour
+        cmd = v.update(k * 0.2, Pose2D(), seen(k * 0.2, world=(3.0, 0.0), rng=3.0 - 0.012 * k), clearance=5.0)
+    assert v.state == "driving" and v.detours == 0
 
 
 def test_lost_far_scans_again_lost_near_closes_in_on_the_estimate():
