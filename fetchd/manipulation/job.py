@@ -16,7 +16,9 @@ Jobs and their phases:
   and creep the base) first;
 * ``pick`` — ``approach`` (navigation's search and approach) then ``grasp``'s;
 * ``place`` — ``place_above`` → ``place_lower`` → ``place_open`` →
-  ``place_retreat`` → placed; ``release`` — ``place_open`` where the arm is;
+  ``place_retreat`` → placed (fingers that opened short are judged after the
+  retreat); ``release`` — ``place_open`` where the arm is (opened once more
+  if the fingers stopped short);
 * ``arm_pose`` — ``pose``.
 """
 
@@ -68,6 +70,9 @@ class ManipJob:
     nav_before: Any = None                      # navigator.last_result when pick's approach began
     # -- place
     place_point: tuple[float, float, float] | None = None       # grasp point above the surface, base frame
+    opens: int = 0                              # gripper opens of this place or release
+    released: bool = False                      # the open reached the open width (else judged after the retreat)
+    open_short: float | None = None             # where the fingers stopped when they opened short, m
     pose_name: str | None = None
     history: list[str] = field(default_factory=list)
     picture: str | None = None                  # this job's latest grasp picture

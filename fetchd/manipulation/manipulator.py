@@ -16,6 +16,10 @@ Each job ends with one ``manipulation`` event whose ``result`` is ``held``,
 verification signals. Progress (phase changes) comes as ``manipulation``
 events with ``state: "progress"``. An e-stop, a fault or a stop ends the job
 (the robot's stop hooks call :meth:`Manipulator.cancel`).
+
+Phases that need no image (a release, a named pose, a place's descent and
+open) also cycle on the clock when frames are late (:mod:`.ticker`): a stalled
+camera must not leave a gripper that never opens.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from .outcome import Attempt, Cause, ManipOutcome, Result
 from .params import GraspSettings
 from .placing import PlacePhases
 from .poses import PoseError, named_pose
+from .ticker import FRAMELESS_PHASES, ArmTicker
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +77,9 @@ class Manipulator(GraspPhases, PlacePhases):
         self._jobs = 0                        # jobs started so far: each job's id
         self._lock = threading.RLock()
         self._pump = FramePump("fetchd-manipulator", self.clock, self._safe_cycle)
+        self.last_cycle = -float("inf")          # clock time of the last cycle, frame-driven or not
+        self.ticker = ArmTicker("fetchd-manipulator-tick", self.clock, self._frameless,
+                                lambda: self.last_cycle, lambda: self._safe_cycle(None, None))
         self.cycle_ms = 0.0
         perception.add_listener(self._on_frame)
 
@@ -98,7 +106,10 @@ class Manipulator(GraspPhases, PlacePhases):
         if self.holding is None:
             raise ManipulationError("place: the gripper holds nothing (grasp or pick first)")
         job = ManipJob("place", phase="place_above")
-        job.place_point = self._place_point(point, target)
+        job.place_point, job.line = self._place_plan(point, target)
+        x, y, z = job.place_point
+        log.info("manipulation: place at (%.3f, %.3f, %.3f) in the base frame%s", x, y, z,
+                 f", into the bin behind {target}" if target is not None else "")
         return self._begin(job)
 
     def release(self) -> dict:
@@ -143,10 +154,11 @@ class Manipulator(GraspPhases, PlacePhases):
             if self._job is not None:
                 self._finish(Result.FAILED, Cause.REPLACED,
                              f"{self._job.kind} replaced by a new {job.kind} request")
-            job.started = job.phase_started = self.clock.now()
+            job.started = job.phase_started = self.last_cycle = self.clock.now()
             self._jobs += 1
             job.id = self._jobs
             self._job = job
+            self.ticker.wake()
             self.events.publish("manipulation", state="started", **job.to_dict())
             log.info("manipulation: %s started%s", job.kind, f" ({job.target})" if job.target else "")
             return self.status()
@@ -158,9 +170,15 @@ class Manipulator(GraspPhases, PlacePhases):
 
     def start(self) -> None:
         self._pump.start()
+        self.ticker.start()
 
     def stop(self, timeout: float = 2.0) -> None:
         self._pump.stop(timeout)
+        self.ticker.stop(timeout)
+
+    def _frameless(self) -> bool:
+        job = self._job
+        return job is not None and job.phase in FRAMELESS_PHASES
 
     def _safe_cycle(self, frame: RGBDFrame, detections) -> None:
         try:
@@ -171,8 +189,9 @@ class Manipulator(GraspPhases, PlacePhases):
                 if self._job is not None:
                     self._finish(Result.FAILED, Cause.ERROR, f"manipulation error: {type(exc).__name__}: {exc}")
 
-    def cycle(self, frame: RGBDFrame, detections=None) -> None:
-        """One step of the current job on ``frame`` (``detections`` None: the detector skipped it)."""
+    def cycle(self, frame: RGBDFrame | None, detections=None) -> None:
+        """One step of the current job on ``frame`` (``detections`` None: the detector skipped it;
+        ``frame`` None: the ticker's cycle of a phase that needs no image)."""
         if self._pump.stopped:
             return
         t0 = time.perf_counter()
@@ -180,7 +199,9 @@ class Manipulator(GraspPhases, PlacePhases):
             job = self._job
             if job is None:
                 return
-            now = self.clock.now()
+            if frame is None and job.phase not in FRAMELESS_PHASES:
+                return                  # the job moved on to a phase that needs the camera
+            now = self.last_cycle = self.clock.now()
             if now - job.started > self.cfg.job_timeout:
                 self._finish(Result.FAILED, Cause.TIMEOUT,
                              f"{job.kind} did not end within manipulation.job_timeout = {self.cfg.job_timeout:g} s")
@@ -285,4 +306,4 @@ class Manipulator(GraspPhases, PlacePhases):
         job = self._job
         return {"job": None if job is None else job.to_dict(), "holding": self.holding,
                 "last_result": self.last_result, "last_picture": self.last_picture,
-                "cycle_ms": round(self.cycle_ms, 2)}
+                "cycle_ms": round(self.cycle_ms, 2), "frameless_cycles": self.ticker.ticks}

@@ -8,9 +8,21 @@ A mixin of :class:`~.manipulator.Manipulator`, like :mod:`.grasping`.
   point goes to the surface height plus how far the pads held the object above
   its own support when it was grasped (so the object's bottom, not the
   fingers, meets the surface) plus ``place_clearance``.
+* A drop into a bin aims at the bin's middle (:data:`BIN_MIDDLE_BEHIND` behind
+  its tag, nearer where the arm cannot reach that far) and never opens lower than
+  ``drop_height`` for the object's bottom and the finger tips: the bin's rim
+  is below that, so neither the fingers nor the object can catch on it. The
+  fingers' closing line points at the bin, so a long object held across it
+  lies along the rim rather than across the front wall. (Dropping lower where
+  the arm could not reach so far out put the fingers and the object against
+  the wall and wedged it between the opening fingers: ``still_held``.)
 * ``release`` opens the gripper where the arm is.
-* Both verify the release: the fingers must reach the open width. Fingers
-  that stop short still have something between them (``still_held``).
+* Both verify the release: the fingers must reach the open width. Fingers that
+  stop short are not judged at once: a place retreats straight up with the
+  gripper held open and judges after (a finger stopped by the rim, or an
+  object caught on it, is then clear); a release opens once more. Fingers
+  still short of the open width then have something between them
+  (``still_held``) and the object still counts as held.
 * ``arm_pose`` moves to ``stow``, ``carry`` or ``handover`` (:mod:`.poses`).
 """
 
@@ -26,13 +38,22 @@ from .looking import world_to_base
 from .motion import ArmMove, Progress
 from .outcome import Cause, Result
 
-#: yaws tried for a place when the grasp's own yaw has no descent, radians
+#: yaws tried for a place when the preferred yaw has no descent, radians
 PLACE_YAWS = (0.0, math.pi / 4, -math.pi / 4, math.pi / 2 - 1e-6, -math.pi / 2)
 #: the shortest descent a place arrives by (m), when the arm cannot start higher above the point
 PLACE_MIN_RISE = 0.02
-#: a bin's opening is this far behind its tag (the tag is on the face towards the robot), m
-BIN_BEHIND_TAG = 0.08
-
+#: a tag bin's middle lies this far behind its tag (m): half the depth of the bins fetchd is
+#: given (0.30 m from the tagged face to the back wall)
+BIN_MIDDLE_BEHIND = 0.15
+#: a drop point comes no nearer than this behind the bin's tag (m): the front wall and the
+#: held object's girth
+BIN_MIN_BEHIND = 0.06
+#: step (m) from the bin's middle towards its front in the search for a reachable drop point
+BIN_STEP = 0.01
+#: the shortest retreat up (m) after a place
+RETREAT_MIN_RISE = 0.03
+#: times the gripper opens on a release before fingers short of the open width mean still held
+RELEASE_OPENS = 2
 
 class PlaceError(FetchdError):
     """A place request with a point the arm cannot use."""
@@ -44,43 +65,71 @@ class PlacePhases:
     def pose_move(self, name: str, targets) -> ArmMove:
         return ArmMove(f"pose {name}", (dict(targets),))
 
-    def _place_point(self, point, target) -> tuple[float, float, float]:
-        """The grasp point's destination in the base frame; raises ManipulationError-like PlaceError."""
+    def _held_offset(self) -> float:
+        """How far the pads held the object above its own support when it was grasped, m."""
         held = self.holding or {}
-        offset = max(0.0, float(held.get("grasp_z", 0.0)) - float(held.get("support_z") or 0.0))
+        return max(0.0, float(held.get("grasp_z", 0.0)) - float(held.get("support_z") or 0.0))
+
+    def _held_yaw(self) -> tuple[float, ...]:
+        yaw = ((self.holding or {}).get("plan") or {}).get("yaw")
+        return () if yaw is None else (float(yaw),)
+
+    def _place_plan(self, point, target) -> tuple[tuple[float, float, float], tuple]:
+        """The grasp point's destination in the base frame and, for a bin (whose search needs
+        them), the descent's IK waypoints onto it (else ``()``: made when the place starts,
+        so a point with no descent fails the job ``out_of_reach``); raises :class:`PlaceError`."""
         if target is not None:
-            try:
-                tgt = Target.parse(target)
-            except TargetError as exc:
-                raise PlaceError(str(exc)) from None
-            best = self.perception.best(str(tgt))
-            if best is None:
-                raise PlaceError(f"place: {tgt} has not been seen (approach it first)")
-            x, y, _ = world_to_base(self.robot.pose, best.position)
-            r = math.hypot(x, y)
-            if r > 1e-6:
-                x, y = x + BIN_BEHIND_TAG * x / r, y + BIN_BEHIND_TAG * y / r
-            desired = self.cfg.drop_height + offset
-        else:
-            x, y, z = (float(v) for v in point)
-            if not all(math.isfinite(v) for v in (x, y, z)):
-                raise PlaceError(f"place ({x}, {y}, {z}): coordinates must be finite metres")
-            desired = z + offset + self.cfg.place_clearance
-        # the highest reachable grasp point at or below the desired one (a drop from lower is still a drop)
+            return self._bin_plan(target)
+        x, y, z = (float(v) for v in point)
+        if not all(math.isfinite(v) for v in (x, y, z)):
+            raise PlaceError(f"place ({x}, {y}, {z}): coordinates must be finite metres")
+        desired = z + self._held_offset() + self.cfg.place_clearance
+        # the highest reachable grasp point at or below the desired one
         for k in range(30):
             zz = desired - 0.01 * k
             if self.ik.reachable((x, y, zz)):
-                return (x, y, zz)
+                return (x, y, zz), ()
         raise PlaceError(f"place: ({x:.3f}, {y:.3f}) is out of the arm's top-down reach at a height of "
                          f"{desired:.3f} m or up to 0.3 m below it; move the base nearer first")
 
-    def _place_line(self, job: ManipJob):
-        """The descent onto the place point: from ``pregrasp_height`` above it, or — where the arm
+    def _bin_plan(self, target) -> tuple[tuple[float, float, float], tuple]:
+        """A drop into the bin behind tag ``target``: its middle if the arm reaches it at the drop
+        height, else the deepest point nearer the tag that it reaches (see the module doc)."""
+        try:
+            tgt = Target.parse(target)
+        except TargetError as exc:
+            raise PlaceError(str(exc)) from None
+        best = self.perception.best(str(tgt))
+        if best is None:
+            raise PlaceError(f"place: {tgt} has not been seen (approach it first)")
+        x, y, _ = world_to_base(self.robot.pose, best.position)
+        r = math.hypot(x, y)
+        if r < 1e-6:
+            raise PlaceError(f"place: {tgt} is at the base's centre; it cannot be dropped into")
+        ux, uy = x / r, y / r
+        tips = self.description.arm.gripper.finger_length / 2      # the finger tips below the grasp point
+        z = self.cfg.drop_height + max(self._held_offset(), tips)
+        behind, last = BIN_MIDDLE_BEHIND, None
+        while behind >= BIN_MIN_BEHIND - 1e-9:
+            px, py = x + behind * ux, y + behind * uy
+            bearing = math.atan2(py, px)         # the closing line points at the bin
+            try:
+                return (px, py, z), self._place_line((px, py, z), (bearing,) + self._held_yaw() + PLACE_YAWS)
+            except PlaceError as exc:
+                last = exc
+            behind -= BIN_STEP
+        raise PlaceError(f"place: the bin behind {tgt} ({r:.2f} m away) is out of the arm's top-down reach "
+                         f"with the grasp point {z:.3f} m up (the object's bottom and the finger tips at "
+                         f"manipulation.drop_height = {self.cfg.drop_height:g} m, above its rim) from "
+                         f"{BIN_MIDDLE_BEHIND:.2f} to {BIN_MIN_BEHIND:.2f} m behind the tag ({last}); "
+                         "move the base nearer")
+
+    def _place_line(self, point, yaws):
+        """The descent onto ``point``: from ``pregrasp_height`` above it, or — where the arm
         cannot reach that high so far out (a drop into a bin at the edge of the workspace) — from
-        a shorter height; a drop needs no long descent, only to arrive from above."""
-        x, y, z = job.place_point
-        held_yaw = ((self.holding or {}).get("plan") or {}).get("yaw")
-        yaws = ((held_yaw,) if held_yaw is not None else ()) + PLACE_YAWS
+        a shorter height; a drop needs no long descent, only to arrive from above. The first of
+        ``yaws`` that has one is used."""
+        x, y, z = point
         last = None
         for rise in (self.cfg.pregrasp_height, self.cfg.pregrasp_height / 2, PLACE_MIN_RISE):
             for yaw in yaws:
@@ -97,7 +146,8 @@ class PlacePhases:
     def _phase_place_above(self, job: ManipJob, frame, detections, now: float) -> None:
         if job.move is None:
             try:
-                job.line = self._place_line(job)
+                if not job.line:
+                    job.line = self._place_line(job.place_point, self._held_yaw() + PLACE_YAWS)
             except PlaceError as exc:
                 self._finish(Result.FAILED, Cause.OUT_OF_REACH, str(exc))
                 return
@@ -108,43 +158,91 @@ class PlacePhases:
     def _phase_place_lower(self, job: ManipJob, frame, detections, now: float) -> None:
         self._place_step(job, now, "place_open", lambda: None)
 
+    def _opened(self, gripper, hi: float) -> bool:
+        """The fingers at the open width: nothing is between them."""
+        return math.isfinite(gripper.aperture) and gripper.aperture >= hi - 2 * self.cfg.aperture_tolerance
+
+    def _retreat_moves(self, job: ManipJob):
+        """Joint waypoints straight up from the place point (the highest rise the arm reaches
+        there of ``pregrasp_height``, half of it, ``RETREAT_MIN_RISE``, ``PLACE_MIN_RISE``: at
+        the edge of the workspace, the height the drop came down from), or None."""
+        x, y, z = job.place_point
+        for rise in (self.cfg.pregrasp_height, self.cfg.pregrasp_height / 2, RETREAT_MIN_RISE, PLACE_MIN_RISE):
+            try:
+                up = self.ik.straight_line((x, y, z), (x, y, z + rise), job.line[-1].yaw, self.cfg.descent_steps)
+            except Unreachable:
+                continue
+            return rise, tuple(s.targets for s in up[1:])
+        return None
+
     def _phase_place_open(self, job: ManipJob, frame, detections, now: float) -> None:
         lo, hi = self.robot.drivers["arm"].gripper_range
         if job.move is None:
             job.move = ArmMove("open", (), aperture=hi)
+            job.opens += 1
         progress = self.run_move(job, now)
         if progress is Progress.MOVING:
             return
         _, gripper = self.readings()
-        if progress is not Progress.DONE or gripper.aperture < hi - 2 * self.cfg.aperture_tolerance:
-            self._finish(Result.FAILED, Cause.STILL_HELD,
-                         f"the fingers stopped at {gripper.aperture * 1000:.1f} mm of the open "
-                         f"{hi * 1000:.1f} mm: something is still between them")
-            return
-        released = self.holding
-        self.holding = None
+        opened = progress is Progress.DONE and self._opened(gripper, hi)
+        short = f"the fingers stopped at {gripper.aperture * 1000:.1f} mm of the open {hi * 1000:.1f} mm"
         if job.kind == "release":
-            self._finish(Result.PLACED, None, "released where the arm is", released=released)
+            if opened:
+                released, self.holding = self.holding, None
+                self._finish(Result.PLACED, None, "released where the arm is"
+                             + (f" (open {job.opens} times)" if job.opens > 1 else ""), released=released)
+            elif job.opens < RELEASE_OPENS:
+                job.history.append(f"open again: {short}")
+                job.move = None                       # the next cycle opens once more
+            else:
+                self._finish(Result.FAILED, Cause.STILL_HELD, f"{short} after {job.opens} opens: something "
+                             "is still between them")
             return
-        x, y, z = job.place_point
-        try:
-            up = self.ik.straight_line((x, y, z), (x, y, z + self.cfg.pregrasp_height), job.line[-1].yaw,
-                                       self.cfg.descent_steps)
-        except Unreachable:
-            self._finish(Result.PLACED, None, "placed (no straight retreat up from there; the arm stays)",
-                         released=released)
+        retreat = self._retreat_moves(job)
+        if retreat is None:
+            if opened:
+                released, self.holding = self.holding, None
+                self._finish(Result.PLACED, None, "placed (no straight retreat up from there; the arm stays)",
+                             released=released)
+            else:
+                self._finish(Result.FAILED, Cause.STILL_HELD, f"{short}, and no straight retreat up from "
+                             "there could free them: something is still between them")
             return
-        job.history.append("released")
-        self.enter(job, "place_retreat")
-        job.move = ArmMove("place_retreat", tuple(s.targets for s in up[1:]))
+        rise, up = retreat
+        job.released = opened
+        if opened:
+            self.holding = None
+            note = "released"
+        else:
+            job.open_short = gripper.aperture
+            note = f"{short}: retreating {rise:.2f} m up with the gripper open, then judging the release"
+        job.history.append(note)
+        self.enter(job, "place_retreat", "" if opened else note)
+        # the gripper stays commanded open on the way up (settle: fingers that stop short of it
+        # are judged at the top, not here)
+        job.move = ArmMove("place_retreat", up, aperture=hi, settle_gripper=True)
 
     def _phase_place_retreat(self, job: ManipJob, frame, detections, now: float) -> None:
         progress = self.run_move(job, now)
         if progress is Progress.MOVING:
             return
-        self._finish(Result.PLACED, None, f"placed at ({job.place_point[0]:.3f}, {job.place_point[1]:.3f}, "
-                     f"{job.place_point[2]:.3f}) and retreated" if progress is Progress.DONE else
-                     f"placed; the retreat {progress.value}")
+        x, y, z = job.place_point
+        how = "and retreated" if progress is Progress.DONE else f"(the retreat {progress.value})"
+        if job.released:
+            self._finish(Result.PLACED, None, f"placed at ({x:.3f}, {y:.3f}, {z:.3f}) {how}")
+            return
+        _, hi = self.robot.drivers["arm"].gripper_range
+        _, gripper = self.readings()
+        was = f"{job.open_short * 1000:.1f} mm" if job.open_short is not None else "short"
+        if self._opened(gripper, hi):
+            released, self.holding = self.holding, None
+            self._finish(Result.PLACED, None, f"placed at ({x:.3f}, {y:.3f}, {z:.3f}) {how}: the fingers "
+                         f"stopped at {was} when they opened and reached the open width once lifted clear",
+                         released=released)
+            return
+        self._finish(Result.FAILED, Cause.STILL_HELD, f"the fingers stopped at {was} of the open "
+                     f"{hi * 1000:.1f} mm when they opened and are at {gripper.aperture * 1000:.1f} mm after "
+                     f"the retreat {how}: something is still between them")
 
     def _place_step(self, job: ManipJob, now: float, next_phase: str, make_next) -> None:
         grip = self._grip()

@@ -37,7 +37,7 @@ FIELDS: dict[str, Field] = {
     "verify_frames": Field(4, integer(1, 20), "detection frames of the gripper the between-the-fingers check may use"),
     "job_timeout": Field(180.0, number(5.0, 3600.0), "a manipulation job that has not ended after this long fails with cause timeout"),
     "carry_height": Field(0.30, number(0.1, 0.6), "the carry pose holds the grasp point this high, as near the body as the arm allows"),
-    "drop_height": Field(0.35, number(0.05, 0.8), "a place into a tag bin opens the gripper this high above the floor"),
+    "drop_height": Field(0.35, number(0.05, 0.8), "a drop into a tag bin opens the gripper with the object's bottom and the finger tips no lower than this above the floor (above the bin's rim)"),
     "place_clearance": Field(0.01, number(0.0, 0.1), "a place lowers the object's bottom to this far above the given surface height"),
     "pictures": Field(True, boolean, "save a picture of each grasp plan (colour crop, cloud from above, yaw and gripper band) beside the map pictures"),
     # -- the planner (GraspSettings field names)

@@ -97,10 +97,14 @@ def rpc_start(method: str, params: Mapping[str, Any]) -> Callable[[str], dict]:
 
 def run_mission(start: Callable[[str], Mapping[str, Any]], overrides: Mapping[str, Any] | None = None,
                 wall_timeout: float = 1800.0, sim_timeout: float | None = 1500.0,
-                on_event: Callable[[dict], None] | None = None) -> MissionEpisode:
+                on_event: Callable[[dict], None] | None = None,
+                on_any_event: Callable[[str, dict], None] | None = None) -> MissionEpisode:
     """Start a sim daemon with ``overrides``, start a mission with ``start(socket_path)`` (it
     returns what the socket method did: ``job``, ``command``, maybe ``transcript``), wait for its
-    end within the budgets, and judge it. ``on_event`` sees every ``mission`` event as it comes."""
+    end within the budgets, and judge it. ``on_event`` sees every ``mission`` event as it comes;
+    ``on_any_event(socket_path, event)`` every event of any kind (a test that acts on the daemon
+    at a given moment, e.g. ``fetchctl release`` once the hand-over pose is reached: it must not
+    block, it runs on the publishing thread)."""
     daemon = sim_daemon(overrides, "fetchd-mi-")
     seen: list[dict] = []
     ended = threading.Event()
@@ -125,6 +129,9 @@ def run_mission(start: Callable[[str], Mapping[str, Any]], overrides: Mapping[st
     t0 = time.monotonic()
     try:
         daemon.start()
+        if on_any_event is not None:          # from now on: the socket exists
+            address = daemon.server.address
+            daemon.events.subscribe(lambda ev: on_any_event(address, ev))
         truth = daemon.drivers.providers["sim"].truth
         before = _truth(daemon)
         started = dict(start(daemon.server.address))

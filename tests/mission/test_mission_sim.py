@@ -21,6 +21,7 @@ import math
 import shutil
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
 
 import pytest
@@ -153,6 +154,41 @@ def test_say_take_the_banana_to_the_astronaut_hands_it_over():
     assert ep.command["destination"] == {"kind": "person", "name": "astronaut"}
     _check_delivered(ep, "person")
     assert "released: nobody took it" in ep.reason, ep.reason       # the hand-over timeout let go
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(2400)
+def test_fetchctl_release_during_a_person_hand_over_lets_go_at_once():
+    """As above, but the hand-over timeout is long (600 s) and ``fetchctl release`` comes as soon as
+    the arm holds the banana out: the release is the user's, it ends ``placed`` within the
+    DELIVER timeout, and the truth has the banana out of the gripper by the astronaut."""
+    from fetchd.testing.mission_episode import run_mission
+    over = sim_overrides("home-1", width=640, height=480, extra={
+        "tags": {"destinations": BINS}, "mission": {"handover_release_timeout": 600.0}})
+    posed = threading.Event()
+    seen: dict = {}
+
+    def on_any_event(sock: str, ev: dict) -> None:
+        if ev.get("kind") != "manipulation" or "result" not in ev:
+            return
+        if ev.get("job") == "arm_pose" and ev.get("result") == "reached" and not posed.is_set():
+            posed.set()
+            threading.Thread(target=release, args=(sock,), daemon=True).start()
+        elif ev.get("job") == "release":
+            seen["release"] = ev
+
+    def release(sock: str) -> None:      # off the publishing thread, which must not block
+        out, err = io.StringIO(), io.StringIO()
+        seen["code"] = main(["--socket", sock, "--json", "release", "--no-wait"], out=out, err=err)
+        seen["err"] = err.getvalue()
+
+    ep = run_mission(fetchctl("say", "take the banana to the astronaut"), over, on_any_event=on_any_event)
+    _check_delivered(ep, "person")
+    assert posed.is_set()
+    assert seen.get("code") == EXIT_OK, seen
+    assert "released: release requested" in ep.reason, ep.reason
+    assert seen["release"]["result"] == "placed", seen["release"]
+    assert ep.durations["DELIVER"] < over["mission"]["handover_release_timeout"] / 4, ep.durations
 
 
 @pytest.mark.slow

@@ -1,0 +1,209 @@
+"""Drops into a tag bin, release verification and frameless cycles, on the fake arm and a manual clock.
+
+The fake gripper goes wherever it is told; a finger caught on a bin's rim or
+an object wedged between the fingers is made by clamping the aperture the
+manipulator reads (its one view of the gripper) until the grasp point has
+risen clear of the place point — or for good.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from types import SimpleNamespace
+
+import pytest
+
+from fetchd.description import grasp_pose
+from fetchd.manipulation.placing import BIN_MIDDLE_BEHIND, BIN_MIN_BEHIND, PLACE_YAWS, RELEASE_OPENS, PlaceError
+from fetchd.manipulation.poses import named_pose, pose_height
+from fetchd.manipulation.ticker import FRAME_LATE, TICK_S
+
+from .manip_rig import make_rig
+
+HELD = {"target": "banana", "plan": {"yaw": 0.0}, "support_z": 0.0, "grasp_z": 0.02, "close_target": 0.035}
+WEDGED = 0.0534          # where the fingers stopped in the failing bin run, m
+
+
+class TagPerception:
+    """A perception that has seen tag 0 at ``position`` (world frame = base frame at the origin)."""
+
+    def __init__(self, position) -> None:
+        self.position = position
+
+    def best(self, key: str):
+        return SimpleNamespace(position=self.position) if key == "tag:0" else None
+
+
+def _holding(tmp_path, tag=(0.25, 0.0, 0.15)):
+    rig = make_rig(tmp_path)
+    rig.manip.perception = TagPerception(tag)
+    rig.manip.holding = dict(HELD)
+    for _ in range(50):                        # the fingers closed on it
+        rig.robot.set_gripper(HELD["close_target"], 0.1, source="test")
+        rig.robot.loop.step()
+    assert rig.robot.drivers["arm"].gripper().aperture == pytest.approx(HELD["close_target"], abs=1e-3)
+    return rig
+
+
+def _grasp_z(rig) -> float:
+    q = rig.robot.drivers["arm"].joint_state().as_dict()
+    return float(grasp_pose(rig.manip.description.arm, q)[2, 3])
+
+
+def _clamp(rig, limit: float, until=lambda rig: False) -> None:
+    """The manipulator reads the gripper no wider than ``limit`` until ``until(rig)``."""
+    real = rig.manip.readings
+
+    def readings():
+        joints, gripper = real()
+        if not until(rig):
+            gripper = dataclasses.replace(gripper, aperture=min(gripper.aperture, limit))
+        return joints, gripper
+    rig.manip.readings = readings
+
+
+def _run(rig, seconds: float = 30.0) -> dict:
+    """Frameless cycles only (the ticker's), with control ticks between: one result."""
+    end = rig.clock.now() + seconds
+    while not rig.results() and rig.clock.now() < end:
+        rig.manip.ticker.tick(rig.clock.now())
+        stop = rig.clock.now() + TICK_S
+        while rig.clock.now() < stop - 1e-9:
+            rig.robot.loop.step()
+    (result,) = rig.results()
+    return result
+
+
+# -- where a drop goes ----------------------------------------------------------------------------
+def test_a_drop_aims_at_the_bins_middle_above_the_rim_with_the_closing_line_at_the_bin(tmp_path):
+    rig = _holding(tmp_path, tag=(0.22, 0.12, 0.15))
+    rig.manip.place(target="tag:0")
+    job = rig.manip._job
+    x, y, z = job.place_point
+    r_tag = math.hypot(0.22, 0.12)
+    assert math.hypot(x, y) - r_tag == pytest.approx(BIN_MIDDLE_BEHIND, abs=1e-6)
+    assert math.atan2(y, x) == pytest.approx(math.atan2(0.12, 0.22), abs=1e-6)        # straight behind the tag
+    tips = rig.manip.description.arm.gripper.finger_length / 2
+    assert z == pytest.approx(rig.manip.cfg.drop_height + max(0.02, tips))
+    # the fingers close along the line to the bin: a long object lies along its rim
+    yaw = job.line[-1].yaw
+    assert math.sin(yaw - math.atan2(y, x)) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_bin_at_the_edge_of_reach_gets_a_nearer_drop_never_a_lower_one(tmp_path):
+    rig = _holding(tmp_path, tag=(0.34, 0.0, 0.15))
+    rig.manip.place(target="tag:0")
+    x, y, z = rig.manip._job.place_point
+    behind = x - 0.34
+    assert BIN_MIN_BEHIND - 1e-9 <= behind < BIN_MIDDLE_BEHIND
+    assert z >= rig.manip.cfg.drop_height + 0.025 - 1e-9
+    with pytest.raises(PlaceError, match="no top-down descent"):      # the deepest point it reaches
+        rig.manip._place_line((x + 0.01, y, z), (0.0,) + PLACE_YAWS)
+
+
+def test_a_bin_too_far_for_a_drop_above_its_rim_is_refused_with_the_reason(tmp_path):
+    rig = _holding(tmp_path, tag=(0.50, 0.0, 0.15))
+    with pytest.raises(PlaceError, match="drop_height = 0.35 m, above its rim.*move the base nearer"):
+        rig.manip.place(target="tag:0")
+    assert rig.manip.holding is not None
+
+
+def test_a_drop_into_the_bin_opens_and_retreats(tmp_path):
+    rig = _holding(tmp_path)
+    rig.manip.place(target="tag:0")
+    result = _run(rig)
+    assert result["result"] == "placed" and "retreated" in result["reason"], result
+    assert rig.manip.holding is None
+
+
+# -- verifying the release ------------------------------------------------------------------------
+def test_fingers_stopped_short_by_the_rim_are_judged_after_the_retreat_up(tmp_path):
+    rig = _holding(tmp_path)
+    rig.manip.place(target="tag:0")
+    drop_z = rig.manip._job.place_point[2]
+    _clamp(rig, WEDGED, until=lambda rig: _grasp_z(rig) > drop_z + 0.02)
+    result = _run(rig)
+    assert result["result"] == "placed", result
+    assert "stopped at 53.4 mm" in result["reason"] and "lifted clear" in result["reason"]
+    assert rig.manip.holding is None
+    assert _grasp_z(rig) > drop_z + 0.02
+
+
+def test_an_object_that_stays_between_the_open_fingers_is_still_held(tmp_path):
+    rig = _holding(tmp_path)
+    rig.manip.place(target="tag:0")
+    _clamp(rig, WEDGED)
+    result = _run(rig)
+    assert result["result"] == "failed" and result["cause"] == "still_held", result
+    assert "after the retreat" in result["reason"]
+    assert rig.manip.holding is not None                      # still counted as held
+
+
+def test_a_release_opens_again_before_it_says_still_held(tmp_path):
+    rig = _holding(tmp_path)
+    rig.manip.release()
+    _clamp(rig, WEDGED)
+    result = _run(rig)
+    assert result["result"] == "failed" and result["cause"] == "still_held", result
+    assert f"after {RELEASE_OPENS} opens" in result["reason"]
+    assert rig.manip.holding is not None
+
+
+def test_a_release_whose_first_open_stopped_short_succeeds_on_the_second(tmp_path):
+    rig = _holding(tmp_path)
+    rig.manip.release()
+    opens = lambda rig: rig.manip._job is None or rig.manip._job.opens > 1      # noqa: E731
+    _clamp(rig, WEDGED, until=opens)
+    result = _run(rig)
+    assert result["result"] == "placed" and "open 2 times" in result["reason"], result
+    assert rig.manip.holding is None
+
+
+# -- frameless cycles --------------------------------------------------------------------------------
+def test_the_ticker_cycles_a_release_only_once_frames_are_late(tmp_path):
+    rig = _holding(tmp_path)
+    rig.manip.release()
+    t0 = rig.clock.now()
+    assert not rig.manip.ticker.tick(t0 + FRAME_LATE / 2)             # a frame may still come
+    rig.manip.cycle(*rig.frame())                                    # one does
+    rig.clock.advance(FRAME_LATE * 0.9)
+    assert not rig.manip.ticker.tick(rig.clock.now())
+    rig.clock.advance(FRAME_LATE * 0.2)
+    assert rig.manip.ticker.tick(rig.clock.now())                    # late: the ticker cycles
+    result = _run(rig, seconds=2.0)
+    assert result["result"] == "placed", result
+    assert rig.manip.status()["frameless_cycles"] >= 2
+
+
+def test_the_ticker_leaves_phases_that_need_the_camera_alone(tmp_path):
+    rig = make_rig(tmp_path)
+    rig.manip.grasp("banana")                       # look: needs frames
+    rig.clock.advance(5 * FRAME_LATE)
+    assert not rig.manip.ticker.tick(rig.clock.now())
+    assert rig.manip._job.phase == "look" and rig.manip.ticker.ticks == 0
+
+
+def test_a_named_pose_is_reached_on_frameless_cycles(tmp_path):
+    rig = make_rig(tmp_path)
+    rig.manip.arm_pose("handover")
+    result = _run(rig)
+    assert result["result"] == "reached", result
+
+
+# -- the hand-over pose and the person ---------------------------------------------------------------
+#: the simulated person's torso and arms reach this far in front of their centre (m)
+PERSON_FRONT = 0.12
+#: a held object may stick out this far beyond the finger tips towards the person (m)
+OBJECT_OUT = 0.10
+
+
+def test_the_handover_pose_keeps_the_gripper_and_object_clear_of_the_person_at_handover_distance(tmp_path):
+    rig = make_rig(tmp_path)
+    desc = rig.manip.description
+    x, y, z = pose_height(desc, named_pose(desc, "handover"))
+    tips = x + desc.arm.gripper.finger_length / 2
+    nav = rig.robot.config["navigation"]
+    nearest = nav["person_standoff"] - nav["standoff_margin"]          # where the approach aims
+    assert tips + OBJECT_OUT + 0.1 <= nearest - PERSON_FRONT, (tips, nearest)
+    assert abs(y) < 0.02 and 0.6 <= z <= 1.0
