@@ -36,6 +36,7 @@ from .mission_setup import make_mission
 from .nav_methods import register_navigation
 from .perception_setup import make_perception
 from ..navigation import astar
+from ..localisation import correlative
 from ..manipulation.manipulator import Manipulator
 from ..mission.runner import MissionRunner
 from ..navigation.navigator import Navigator
@@ -107,6 +108,7 @@ class Daemon:
         # compile the planner now (seconds on a cold numba cache, holding the GIL), not on the
         # first plan with the control loop running and the robot moving
         log.info("A* planner ready in %.2f s", astar.warm_up())
+        log.info("scan matching ready in %.2f s", correlative.warm_up())
         self.robot.start()
         if not self.robot.wait_running(START_TIMEOUT):
             raise FetchdError(f"the control loop did not tick within {START_TIMEOUT} s of start-up"

@@ -22,9 +22,10 @@ cell, measured 2-7 cm at 5 cm cells); the residual along the normal,
 ICP does). Normals come from the principal axes of each map point's
 neighbours (``scipy.spatial.cKDTree``).
 
-Coarse-to-fine search reads :meth:`LikelihoodField.pooled` rasters: the
-likelihood max-pooled over ever larger squares, so a coarse candidate scores at
-least about as well as the best fine candidate it stands for.
+The correlative search reads :meth:`LikelihoodField.bounds`: the likelihood
+max-pooled over the square of ``2**h`` cells ahead of each cell, so a
+branch-and-bound node standing for those offsets scores at least as well as
+any pose under it.
 
 Cell ``(r, c)`` covers ``[x0 + c·res, x0 + (c+1)·res) × [y0 + r·res, y0 + (r+1)·res)``
 (rows grow with y, like the navigation grid); values are sampled at cell centres.
@@ -67,8 +68,7 @@ class LikelihoodField:
         self.resolution = float(resolution)
         self.sigma = float(sigma)
         self.likelihood = np.exp(self.distance * self.distance * np.float32(-0.5 / (sigma * sigma)))
-        self._pooled: dict[int, np.ndarray] = {0: self.likelihood}
-        self._padded: dict[tuple[int, int], np.ndarray] = {}
+        self._bounds: dict[tuple[int, int], np.ndarray] = {}
 
     @classmethod
     def from_points(cls, points_world: np.ndarray, resolution: float = 0.05, sigma: float = 0.1,
@@ -96,12 +96,13 @@ class LikelihoodField:
         origin = lo * resolution
         cells = np.floor((pts - origin) / resolution).astype(np.int64)
         linear = cells[:, 1] * width + cells[:, 0]
-        occupied, inverse, counts = np.unique(linear, return_inverse=True, return_counts=True)
-        inverse = inverse.reshape(-1)
-        n = len(occupied)
+        # occupied cells in raster order, by counting into the raster (no sort: it is O(cells + points))
+        counts_all = np.bincount(linear, minlength=width * height)
+        occupied = np.flatnonzero(counts_all)
+        counts = counts_all[occupied]
 
         def per_cell_sum(values: np.ndarray) -> np.ndarray:
-            return np.bincount(inverse, weights=values, minlength=n)
+            return np.bincount(linear, weights=values, minlength=width * height)[occupied]
 
         means = np.stack([per_cell_sum(pts[:, 0]), per_cell_sum(pts[:, 1])], axis=1) / counts[:, None]
         if normals is None:
@@ -117,16 +118,23 @@ class LikelihoodField:
                              per_cell_sum(nrm[:, 1] ** 2))
             axis = 0.5 * np.arctan2(2 * sxy, sxx - syy)
             cell_normals = np.stack([np.cos(axis), np.sin(axis)], axis=1)
-            cell_planar = per_cell_sum((~flat).astype(np.float64)) == 0
+            cell_planar = np.bincount(linear[~flat], minlength=width * height)[occupied] == 0
         free = np.ones((height, width), np.uint8)
         free.reshape(-1)[occupied] = 0
-        # labels number the zero (occupied) cells 1..n in raster order, which is np.unique's order
+        # labels number the zero (occupied) cells 1..n in raster order, the order of ``occupied``
         _, labels = cv2.distanceTransformWithLabels(free, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
         index = labels - 1
-        nearest = means[index]                                          # (H, W, 2)
-        cx = origin[0] + (np.arange(width) + 0.5) * resolution
-        cy = origin[1] + (np.arange(height) + 0.5) * resolution
-        dist = np.hypot(cx[None, :] - nearest[..., 0], cy[:, None] - nearest[..., 1])
+        # the distance to the nearest cell's mean point, in float32 relative to the origin (a few
+        # metres at most: float32 resolves them to about a micrometre, at half the memory traffic)
+        rel = (means - origin).astype(np.float32)
+        dist = np.take(rel[:, 0], index)
+        dist -= ((np.arange(width) + 0.5) * resolution).astype(np.float32)[None, :]
+        dy = np.take(rel[:, 1], index)
+        dy -= ((np.arange(height) + 0.5) * resolution).astype(np.float32)[:, None]
+        dist *= dist
+        dy *= dy
+        dist += dy
+        np.sqrt(dist, out=dist)
         return cls(dist, index, means, cell_normals, cell_planar,
                    (float(origin[0]), float(origin[1])), resolution, sigma)
 
@@ -142,27 +150,24 @@ class LikelihoodField:
         return (pts - np.asarray(self.origin)) / self.resolution
 
     # -- reading ------------------------------------------------------------------------
-    def pooled(self, level: int) -> np.ndarray:
-        """The likelihood max-pooled over squares of ``2**level + 1`` cells (level 0: the field itself)."""
-        if level < 0:
-            raise ValueError(f"level must be >= 0, got {level}")
-        if level not in self._pooled:
-            size = 2 ** level + 1
-            self._pooled[level] = cv2.dilate(self.likelihood, np.ones((size, size), np.uint8))
-        return self._pooled[level]
-
-    def padded(self, level: int, pad: int) -> np.ndarray:
-        """:meth:`pooled` with ``2 * pad`` zero cells added on every side (cached), for lookups
-        that shift by up to ``pad`` cells from a position clamped to ``pad`` cells outside the raster."""
-        key = (level, pad)
-        if key not in self._padded:
-            self._padded[key] = np.pad(self.pooled(level), 2 * pad)
-        return self._padded[key]
-
-    def lookup(self, raster: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """``raster[rows, cols]`` for integer cell indices, clamped to the border (where the field is ~0)."""
-        h, w = raster.shape
-        return raster[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)]
+    def bounds(self, levels: int, pad: int) -> np.ndarray:
+        """The branch-and-bound rasters of :mod:`.correlative`, ``(levels, H + 2·pad, W + 2·pad)`` float32
+        flattened per level (cached): the likelihood with ``pad`` zero cells added on every side (level 0),
+        and at level ``h`` each cell the maximum of that over the ``2**h``-square window ahead of it
+        (``[r, r + 2**h) × [c, c + 2**h)``), so a node standing for those offsets scores at least as well
+        as any pose under it."""
+        if levels < 1 or pad < 0:
+            raise ValueError(f"need levels >= 1 and pad >= 0, got {levels}, {pad}")
+        key = (levels, pad)
+        if key not in self._bounds:
+            h, w = self.shape
+            out = np.zeros((levels, h + 2 * pad, w + 2 * pad), np.float32)
+            out[0, pad:pad + h, pad:pad + w] = self.likelihood
+            for level in range(1, levels):
+                size = 2 ** level
+                cv2.dilate(out[0], np.ones((size, size), np.uint8), dst=out[level], anchor=(0, 0))
+            self._bounds[key] = out.reshape(levels, -1)
+        return self._bounds[key]
 
     def likelihood_at(self, points_world: np.ndarray) -> np.ndarray:
         """Bilinearly interpolated likelihood (0..1) at each point (the border's outside the raster)."""
@@ -179,9 +184,19 @@ class LikelihoodField:
     def closest(self, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For each position: the nearest map point (N, 2), its unit normal (N, 2), and whether it lies
         on a line (N,) — looked up in the position's cell (the border cell's outside the raster)."""
-        cr = np.floor(self.cell_coords(points_world)).astype(np.int64)
-        idx = self.lookup(self.nearest, cr[:, 0], cr[:, 1])
+        pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 2)
+        idx = self.nearest_index(pts[:, 0], pts[:, 1])
         return self.points[idx], self.normals[idx], self.planar[idx]
+
+    def nearest_index(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """For positions given as coordinate arrays: the index into :attr:`points` of each one's nearest
+        map point, looked up in its cell (the border cell's outside the raster)."""
+        h, w = self.nearest.shape
+        col = np.floor((x - self.origin[0]) * (1.0 / self.resolution)).astype(np.int64)
+        row = np.floor((y - self.origin[1]) * (1.0 / self.resolution)).astype(np.int64)
+        np.clip(col, 0, w - 1, out=col)
+        np.clip(row, 0, h - 1, out=row)
+        return self.nearest.ravel()[row * w + col]
 
     def score(self, points_world: np.ndarray) -> float:
         """Mean likelihood of the points, 0..1 (0 for no points)."""

@@ -47,12 +47,14 @@ import numpy as np
 
 from .. import settings
 from ..drivers.types import Pose2D
+from . import correlative
 from .keyframes import Keyframe, union
 from .likelihood import LikelihoodField
 from .matcher import MatchConfig, ScanMatch, match_scan
 from .pose_graph import PoseGraph
 from .se2 import IDENTITY, between, compose, inverse, require_points, require_pose
 from .thinning import thin
+from .world_points import WorldPoints
 
 #: the first keyframe is pinned where odometry put it (the map frame is odometry's at start)
 PRIOR_SIGMAS = (1e-3, 1e-3, 1e-4)
@@ -88,6 +90,7 @@ class Localiser:
         self._match_cfg = MatchConfig.of(s)
         self._loop_cfg = MatchConfig.loop(s)
         self._graph = PoseGraph()
+        self._world = WorldPoints()                   # keyframes' map-frame points, placed once per pose
         self._update_lock = threading.Lock()
         self._state_lock = threading.Lock()
         self._keyframes: list[Keyframe] = []        # published: replaced, never mutated
@@ -98,6 +101,11 @@ class Localiser:
                         "loop_attempts": 0, "loop_closures": 0}
         self._rejections: dict[str, int] = {}
         self._ms: deque[float] = deque(maxlen=TIMING_WINDOW)
+        if self.enabled:
+            # the search's kernels compile (or load from numba's cache) here, where the robot waits
+            # for its first job, not at the second keyframe with the robot driving (on a cold cache a
+            # compile takes seconds, minutes on a loaded machine); a no-op once done in the process
+            correlative.warm_up()
 
     # -- what other threads read -------------------------------------------------------
     @property
@@ -200,7 +208,7 @@ class Localiser:
     def _match_recent(self, scan: np.ndarray, predicted: Pose2D, submap: list[Keyframe]) -> ScanMatch | None:
         """The scan matched against ``submap``, or None (counted) when there is too little to match."""
         s = self.settings
-        points, normals, planar = union(submap)
+        points, normals, planar = self._world.union(submap)
         if len(scan) < s.min_points or len(points) < s.min_points:
             self._count("unmatched")
             return None
@@ -241,7 +249,7 @@ class Localiser:
         if dist[anchor] > s.loop_radius:
             return None
         near = np.hypot(old_xy[:, 0] - old_xy[anchor, 0], old_xy[:, 1] - old_xy[anchor, 1]) <= s.loop_submap_radius
-        old_points, old_normals, old_planar = union([keyframes[i] for i in np.nonzero(near)[0]])
+        old_points, old_normals, old_planar = self._world.union([keyframes[i] for i in np.nonzero(near)[0]])
         recent, _, _ = union(keyframes[-s.submap_keyframes:], frame=newest.pose)
         query = thin(recent, 2.0 * s.keyframe_voxel, LOOP_QUERY_POINTS)
         if len(old_points) < s.min_points or len(query) < s.min_points:

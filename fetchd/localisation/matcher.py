@@ -3,13 +3,13 @@
 Why two stages: the refinement (least squares, point to line against the
 field's nearest map points) is accurate to millimetres but only finds the
 nearest minimum, and the odometry prior can be tens of centimetres and several
-degrees off. So a correlative search first scores every pose on a grid over the
-window (x, y, θ) around the prior — coarse to fine: the coarsest level steps
-``2**(levels-1)`` cells over a max-pooled field, each finer level halves the
-step around the best ``beam`` candidates of the one above (a beam version of
-Cartographer's branch-and-bound) — and ``scipy.optimize.least_squares`` then
-polishes the winner, reweighted by a Cauchy loss so points on things the map
-has not seen yet do not drag it.
+degrees off. So a correlative search first finds the best pose on a lattice over
+the window (x, y, θ) around the prior — by Cartographer's branch and bound over
+``levels`` max-pooled rasters, which finds exactly what scoring every lattice
+pose would (:mod:`.correlative`; ``levels = 1`` scores them all, the reference)
+— and scipy's Levenberg-Marquardt (MINPACK, :func:`scipy.optimize.leastsq`)
+then polishes the winner, reweighted by a Cauchy loss so points on things the
+map has not seen yet do not drag it.
 
 Why the checks: a wrong match is worse than none, because the pose graph
 believes it. A match is ``ok`` only if its points score well (mean
@@ -29,10 +29,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import leastsq
 
 from .. import settings
 from ..drivers.types import Pose2D, wrap_angle
+from . import correlative
 from .likelihood import LikelihoodField
 from .se2 import require_points, require_pose, transform_points
 
@@ -48,8 +49,7 @@ class MatchConfig:
 
     search_xy: float
     search_theta: float          # rad
-    levels: int
-    beam: int
+    levels: int                  # branch-and-bound levels; 1: the exhaustive search
     min_points: int
     min_score: float
     inlier_distance: float
@@ -59,9 +59,8 @@ class MatchConfig:
     def __post_init__(self) -> None:
         if self.search_xy < 0 or self.search_theta < 0:
             raise ValueError(f"search window must be >= 0, got xy {self.search_xy}, theta {self.search_theta}")
-        if self.levels < 1 or self.beam < 1 or self.min_points < 3:
-            raise ValueError(f"levels and beam must be >= 1 and min_points >= 3, got "
-                             f"{self.levels}, {self.beam}, {self.min_points}")
+        if self.levels < 1 or self.min_points < 3:
+            raise ValueError(f"levels must be >= 1 and min_points >= 3, got {self.levels}, {self.min_points}")
         if self.inlier_distance <= 0:
             raise ValueError(f"inlier_distance must be > 0, got {self.inlier_distance}")
 
@@ -72,16 +71,15 @@ class MatchConfig:
         if isinstance(cfg, MatchConfig):
             return cfg
         loc = settings.section({} if cfg is None else cfg, "localisation")
-        return cls(loc.search_xy, math.radians(loc.search_theta_deg), loc.search_levels, loc.search_beam,
-                   loc.min_points, loc.min_score, loc.inlier_distance, loc.min_inlier_fraction,
-                   loc.min_constraint)
+        return cls(loc.search_xy, math.radians(loc.search_theta_deg), loc.search_levels, loc.min_points,
+                   loc.min_score, loc.inlier_distance, loc.min_inlier_fraction, loc.min_constraint)
 
     @classmethod
     def loop(cls, cfg: Any) -> "MatchConfig":
         """A loop closure's config: the wider window and stricter thresholds of the ``loop_`` keys."""
         loc = settings.section(cfg, "localisation")
         return cls(loc.loop_search_xy, math.radians(loc.loop_search_theta_deg), loc.loop_search_levels,
-                   loc.search_beam, loc.min_points, loc.loop_min_score, loc.inlier_distance,
+                   loc.min_points, loc.loop_min_score, loc.inlier_distance,
                    loc.loop_min_inlier_fraction, loc.min_constraint)
 
 
@@ -138,77 +136,55 @@ def match_scan(field: LikelihoodField, points_local: np.ndarray, prior: Pose2D, 
 
 # -- the correlative search ---------------------------------------------------------------
 def _search(field: LikelihoodField, pts: np.ndarray, prior: Pose2D, mc: MatchConfig) -> tuple[Pose2D, float]:
-    """The best grid pose, coarse to fine, and the finest angular step (rad).
+    """The best lattice pose and the angular step (rad).
 
-    Candidates are integers ``(a, i, j)``: heading ``prior.theta + a·dθ``, position
-    ``prior + (i, j)·resolution``, so every level's step is a whole number of cells.
+    The lattice: heading ``prior.theta + a·dθ`` for ``|a·dθ| <= search_theta``, position
+    ``prior + (i, j)·resolution`` for ``|i|, |j|·resolution <= search_xy``, each scored by the mean
+    likelihood of the scan's points at their nearest cells. ``dθ`` moves the scan's 90th-percentile
+    point by one cell. One level: every pose is scored (the exhaustive search, the reference);
+    more: branch and bound over that many levels (:mod:`.correlative`), which finds the same pose.
+    """
+    _, dth, reach, base, bounds, wp = _lattice(field, pts, prior, mc)
+    if mc.levels == 1:
+        key, _, _ = correlative.exhaustive(bounds, wp, base, reach)
+    else:
+        key, _, _ = correlative.branch_and_bound(bounds, wp, base, reach)
+    return _lattice_pose(key, prior, field.resolution, dth, reach, base.shape[0]), dth
+
+
+def _lattice(field: LikelihoodField, pts: np.ndarray, prior: Pose2D, mc: MatchConfig):
+    """The search lattice of ``pts`` about ``prior``: ``(max_a, dθ, reach, base, bounds, row stride)``.
+
+    ``base`` holds the scan rotated once per heading (the precomputed rotated scans), as flat cell
+    indices into ``bounds`` at offset (0, 0). A point off the field is clamped into the zero band
+    around it, wide enough that no offset of any level reads past the padded raster.
     """
     res = field.resolution
-    reach = float(np.percentile(np.hypot(pts[:, 0], pts[:, 1]), 90))
-    dth = min(res / max(reach, res), MAX_ANGLE_STEP)
+    reach_m = float(np.percentile(np.hypot(pts[:, 0], pts[:, 1]), 90))
+    dth = min(res / max(reach_m, res), MAX_ANGLE_STEP)
     max_a = int(math.floor(mc.search_theta / dth + 1e-9))
-    max_i = int(math.floor(mc.search_xy / res + 1e-9))
-    top = mc.levels - 1
-    step = 2 ** top
-    a = _axis(max_a, step)
-    i = _axis(max_i, step)
-    cand = np.stack(np.meshgrid(a, i, i, indexing="ij"), axis=-1).reshape(-1, 3)
-    for level in range(top, -1, -1):
-        scores = _evaluate(field, level, max_i, pts, prior, dth, cand)
-        if level == 0:
-            best = cand[int(np.argmax(scores))]
-            break
-        keep = cand[np.argsort(-scores, kind="stable")[:mc.beam]]
-        half = 2 ** (level - 1)
-        moves = np.stack(np.meshgrid(*[np.array([-half, 0, half])] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
-        cand = _distinct((keep[:, None, :] + moves[None, :, :]).reshape(-1, 3))
-        inside = (np.abs(cand[:, 0]) <= max_a) & (np.abs(cand[:, 1]) <= max_i) & (np.abs(cand[:, 2]) <= max_i)
-        cand = cand[inside]
-    pose = Pose2D(prior.x + best[1] * res, prior.y + best[2] * res, wrap_angle(prior.theta + best[0] * dth))
-    return pose, dth
-
-
-def _distinct(cand: np.ndarray) -> np.ndarray:
-    """The distinct rows of integer candidates (packed into one int64 key each: cheaper than
-    ``np.unique(axis=0)``)."""
-    lo = cand.min(axis=0)
-    span = cand.max(axis=0) - lo + 1
-    key = ((cand[:, 0] - lo[0]) * span[1] + (cand[:, 1] - lo[1])) * span[2] + (cand[:, 2] - lo[2])
-    _, first = np.unique(key, return_index=True)
-    return cand[first]
-
-
-def _axis(limit: int, step: int) -> np.ndarray:
-    """Multiples of ``step`` covering [-limit, limit], plus the limits themselves."""
-    n = limit // step
-    values = set(range(-n * step, n * step + 1, step)) | {-limit, limit}
-    return np.array(sorted(values), dtype=np.int64)
-
-
-def _evaluate(field: LikelihoodField, level: int, pad: int, pts: np.ndarray, prior: Pose2D, dth: float,
-              cand: np.ndarray) -> np.ndarray:
-    """Mean pooled likelihood of the scan at each candidate (nearest cell), all at once.
-
-    The scan is rotated once per distinct heading; each candidate then only shifts those cell
-    indices by its whole-cell offset (``|offset| <= pad``) in a zero-padded raster, so a point
-    off the map scores 0 without a bounds check per candidate.
-    """
-    raster = field.padded(level, pad)
-    wp = raster.shape[1]
+    reach = int(math.floor(mc.search_xy / res + 1e-9))
+    levels = max(1, min(mc.levels, (2 * reach + 1).bit_length()))     # no node wider than the window
+    pad = reach + 2 ** (levels - 1)
+    bounds = field.bounds(levels, 2 * pad)
     h, w = field.shape
+    wp = w + 4 * pad
     x0, y0 = field.origin
-    res = field.resolution
-    angles, inverse = np.unique(cand[:, 0], return_inverse=True)
-    th = prior.theta + angles * dth
+    th = prior.theta + np.arange(-max_a, max_a + 1) * dth
     c, s = np.cos(th)[:, None], np.sin(th)[:, None]
     px, py = pts[None, :, 0], pts[None, :, 1]
     cols = np.floor((c * px - s * py + (prior.x - x0)) / res).astype(np.int64)
     rows = np.floor((s * px + c * py + (prior.y - y0)) / res).astype(np.int64)
     np.clip(cols, -pad, w + pad - 1, out=cols)
     np.clip(rows, -pad, h + pad - 1, out=rows)
-    base = (rows + 2 * pad) * wp + (cols + 2 * pad)                   # (angles, N)
-    shift = cand[:, 2] * wp + cand[:, 1]                               # (M,)
-    return raster.ravel()[base[inverse.reshape(-1)] + shift[:, None]].mean(axis=1)
+    base = np.ascontiguousarray((rows + 2 * pad) * wp + (cols + 2 * pad))
+    return max_a, dth, reach, base, bounds, wp
+
+
+def _lattice_pose(key: int, prior: Pose2D, res: float, dth: float, reach: int, angles: int) -> Pose2D:
+    a, i, j = correlative.unravel(key, reach)
+    a -= (angles - 1) // 2
+    return Pose2D(prior.x + i * res, prior.y + j * res, wrap_angle(prior.theta + a * dth))
 
 
 # -- refinement and its information ---------------------------------------------------------
@@ -217,27 +193,43 @@ def _evaluate(field: LikelihoodField, level: int, pad: int, pts: np.ndarray, pri
 TANGENT_WEIGHT_ON_LINE = 0.05
 
 
-def _residuals(field: LikelihoodField, pts: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Residuals (2N,) of the scan at pose ``x`` = (x, y, θ) and their Jacobian (2N, 3).
+def _pairs(field: LikelihoodField) -> np.ndarray:
+    """Per map point of ``field``: ``(x, y, nx, ny, τ)`` in one row, so a residual evaluation reads each
+    scan point's pair with one lookup (``τ``: :data:`TANGENT_WEIGHT_ON_LINE` on a line, else 1)."""
+    tau = np.where(field.planar, TANGENT_WEIGHT_ON_LINE, 1.0)
+    return np.column_stack([field.points, field.normals, tau])
+
+
+def _residuals(field: LikelihoodField, pts: np.ndarray, x: np.ndarray,
+               pairs: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Residuals (2N,) of the scan at pose ``x`` = (x, y, θ), their Jacobian (2N, 3), and whether each
+    point's map point lies on a line (N,); ``pairs`` is :func:`_pairs` of the field (made if not given).
 
     Per point ``q`` with nearest map point ``m``, normal ``n`` and tangent ``t``: ``n·(q - m)``
     (point to line) and ``τ t·(q - m)``, ``τ`` small when ``m`` lies on a line, 1 at corners and
     lone points (point to point). ``m``, ``n`` are held fixed within a cell, as ICP holds its pairs.
     """
+    if pairs is None:
+        pairs = _pairs(field)
     c, s = math.cos(x[2]), math.sin(x[2])
-    world = np.empty_like(pts)
-    world[:, 0] = c * pts[:, 0] - s * pts[:, 1] + x[0]
-    world[:, 1] = s * pts[:, 0] + c * pts[:, 1] + x[1]
-    m, n, planar = field.closest(world)
-    nx, ny = n[:, 0], n[:, 1]                      # tangent: (-ny, nx)
-    tau = np.where(planar, TANGENT_WEIGHT_ON_LINE, 1.0)
-    dx, dy = world[:, 0] - m[:, 0], world[:, 1] - m[:, 1]
-    rx, ry = -s * pts[:, 0] - c * pts[:, 1], c * pts[:, 0] - s * pts[:, 1]     # dq/dθ
-    r_n = nx * dx + ny * dy
-    r_t = tau * (nx * dy - ny * dx)
-    j_n = np.column_stack([nx, ny, nx * rx + ny * ry])
-    j_t = np.column_stack([-ny * tau, nx * tau, tau * (nx * ry - ny * rx)])
-    return np.concatenate([r_n, r_t]), np.concatenate([j_n, j_t]), planar
+    px, py = pts[:, 0], pts[:, 1]
+    qx = c * px - s * py                                  # the rotated point; dq/dθ = (-qy, qx)
+    qy = s * px + c * py
+    wx, wy = qx + x[0], qy + x[1]
+    idx = field.nearest_index(wx, wy)
+    pair = pairs[idx]
+    nx, ny, tau = pair[:, 2], pair[:, 3], pair[:, 4]      # tangent: (-ny, nx)
+    dx, dy = wx - pair[:, 0], wy - pair[:, 1]
+    n = len(pts)
+    res = np.empty(2 * n)
+    res[:n] = nx * dx + ny * dy
+    res[n:] = tau * (nx * dy - ny * dx)
+    jac = np.empty((2 * n, 3))
+    jac[:n, 0], jac[:n, 1] = nx, ny
+    jac[:n, 2] = ny * qx - nx * qy                        # n · dq/dθ
+    jac[n:, 0], jac[n:, 1] = -ny * tau, nx * tau
+    jac[n:, 2] = tau * (nx * qx + ny * qy)                # τ t · dq/dθ
+    return res, jac, tau != 1.0
 
 
 def _refine(field: LikelihoodField, pts: np.ndarray, start: Pose2D, mc: MatchConfig) -> Pose2D:
@@ -245,28 +237,30 @@ def _refine(field: LikelihoodField, pts: np.ndarray, start: Pose2D, mc: MatchCon
 
     Robust by reweighting: each round fixes Cauchy weights from the residuals where it starts
     (so points on things the map has not seen yet do not drag the pose) and solves the weighted
-    problem with ``least_squares``' Levenberg-Marquardt (MINPACK) — measured 3x cheaper here
-    than its trust-region method with a robust loss, for the same pose. The search's pose is
-    kept when the refinement ends worse or strays past a few cells (it then slid into another
-    minimum than the one the search found).
+    problem with MINPACK's Levenberg-Marquardt (``lmder``) through :func:`scipy.optimize.leastsq`
+    — the solver ``least_squares(method="lm")`` wraps, without that wrapper's per-call set-up,
+    which cost more than the solve here (measured 2.5x the time for the same pose). The search's
+    pose is kept when the refinement ends worse or strays past a few cells (it then slid into
+    another minimum than the one the search found).
     """
     x0 = np.array([start.x, start.y, start.theta])
     cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+    pairs = _pairs(field)
 
     def both(x: np.ndarray):
         key = x.tobytes()
         if key not in cache:
             cache.clear()
-            cache[key] = _residuals(field, pts, x)[:2]
+            cache[key] = _residuals(field, pts, x, pairs)[:2]
         return cache[key]
 
     scale = mc.inlier_distance / 2
     x = x0
     for _ in range(REWEIGHTS):
         sw = 1.0 / np.sqrt(1.0 + (both(x)[0] / scale) ** 2)
-        result = least_squares(lambda v: both(v)[0] * sw, x, jac=lambda v: both(v)[1] * sw[:, None],
-                               method="lm", max_nfev=MAX_EVALUATIONS, xtol=1e-4, ftol=1e-3)
-        x = result.x
+        # full_output: a solve stopped by maxfev is expected (a handful of steps is enough), not a warning
+        x = leastsq(lambda v: both(v)[0] * sw, x, Dfun=lambda v: both(v)[1] * sw[:, None], full_output=True,
+                    maxfev=MAX_EVALUATIONS, xtol=1e-4, ftol=1e-3, gtol=1e-8)[0]
     strayed = math.hypot(x[0] - x0[0], x[1] - x0[1]) > 3 * field.resolution
     refined = Pose2D(float(x[0]), float(x[1]), wrap_angle(float(x[2])))
     if strayed or field.score(transform_points(refined, pts)) < field.score(transform_points(start, pts)) - 0.02:

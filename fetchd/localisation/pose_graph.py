@@ -42,13 +42,18 @@ class PoseGraph:
     def __init__(self, relinearize_threshold: float = 0.01) -> None:
         params = gtsam.ISAM2Params()
         params.setRelinearizeThreshold(relinearize_threshold)
+        # relinearising at every update, not gtsam's default of every 10th: measured on the drifted
+        # square (16 drives), every 10th saved 0.4 ms a keyframe (of 7) but let the keyframes' error
+        # grow from 0.043 to 0.056 m mean (0.066 to 0.15 m worst)
         params.relinearizeSkip = 1
         self._isam = gtsam.ISAM2(params)
         self._new_factors = gtsam.NonlinearFactorGraph()
         self._new_values = gtsam.Values()
         self._keys: set[int] = set()
-        self._tied: set[int] = set()            # nodes some edge touches
+        self._loose: set[int] = set()           # nodes no edge touches yet
         self._estimate: dict[int, Pose2D] = {}
+        self._rows = np.zeros((0, 3))                # the last estimate as gtsam gave it, by key
+        self._row_keys = np.zeros(0, dtype=np.int64)
         self.edges = 0
 
     # -- building ---------------------------------------------------------------------
@@ -60,6 +65,7 @@ class PoseGraph:
         require_pose(initial, f"initial pose of node {key}")
         self._new_values.insert(key, to_gtsam(initial))
         self._keys.add(key)
+        self._loose.add(key)
         self._estimate[key] = initial
 
     def add_prior(self, key: int, pose: Pose2D, sigmas: Sequence[float]) -> None:
@@ -67,7 +73,7 @@ class PoseGraph:
         self._require_node(key)
         require_pose(pose, f"prior of node {key}")
         self._new_factors.add(gtsam.PriorFactorPose2(key, to_gtsam(pose), _noise(sigmas, None)))
-        self._tied.add(key)
+        self._loose.discard(key)
         self.edges += 1
 
     def add_between(self, a: int, b: int, delta: Pose2D, sigmas: Sequence[float] | None = None,
@@ -86,7 +92,7 @@ class PoseGraph:
         if robust:
             noise = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(ROBUST_WIDTH), noise)
         self._new_factors.add(gtsam.BetweenFactorPose2(a, b, to_gtsam(delta), noise))
-        self._tied.update((a, b))
+        self._loose.difference_update((a, b))
         self.edges += 1
 
     # -- solving ----------------------------------------------------------------------
@@ -98,7 +104,7 @@ class PoseGraph:
         """
         if iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {iterations}")
-        loose = sorted(self._keys - self._tied)
+        loose = sorted(self._loose)
         if loose:
             raise ValueError(f"the pose graph cannot be solved: node(s) {loose} have no edge "
                              "(add a prior or a between edge first)")
@@ -112,9 +118,24 @@ class PoseGraph:
         finally:
             self._new_factors = gtsam.NonlinearFactorGraph()
             self._new_values = gtsam.Values()
-        values = self._isam.calculateEstimate()
-        self._estimate = {k: from_gtsam(values.atPose2(k)) for k in self._keys}
+        self._read_estimate(self._isam.calculateEstimate())
         return dict(self._estimate)
+
+    def _read_estimate(self, values: gtsam.Values) -> None:
+        """Every node's pose from ``values``, read in one call; a :class:`Pose2D` is made only for a
+        node that moved (a keyframe's update moves the last few: the rest keep their objects, so the
+        cost per update does not grow with the graph in Python)."""
+        keys = np.asarray(values.keys(), dtype=np.int64)
+        poses = gtsam.utilities.extractPose2(values)            # (n, 3), in the order of keys
+        old = self._rows
+        n_old = min(len(old), len(poses))
+        same = np.zeros(len(poses), dtype=bool)
+        if n_old and np.array_equal(self._row_keys[:n_old], keys[:n_old]):
+            same[:n_old] = np.all(poses[:n_old] == old[:n_old], axis=1)
+        for r in np.flatnonzero(~same):
+            x, y, th = poses[r]
+            self._estimate[int(keys[r])] = Pose2D(float(x), float(y), wrap_angle(float(th)))
+        self._rows, self._row_keys = poses, keys
 
     def estimate(self, key: int) -> Pose2D:
         """Node ``key``'s pose as of the last :meth:`optimize` (its initial pose before one)."""

@@ -30,8 +30,7 @@ FIELDS: dict[str, Field] = {
     # -- the correlative search and its acceptance
     "search_xy": Field(0.4, number(0.0, 5.0), "the search window around the odometry prediction: +/- this in x and y, m"),
     "search_theta_deg": Field(15.0, number(0.0, 180.0), "... and +/- this in heading"),
-    "search_levels": Field(3, integer(1, 8), "coarse-to-fine levels (each coarser level doubles the step and max-pools the field)"),
-    "search_beam": Field(16, integer(1, 1000), "candidates kept from each level for the next finer one"),
+    "search_levels": Field(3, integer(1, 8), "branch-and-bound levels (each coarser level doubles the node's side over the field max-pooled ahead); 1: score every pose"),
     "min_score": Field(0.45, number(0.0, 1.0), "a match is accepted only with at least this mean likelihood of its points"),
     "inlier_distance": Field(0.10, number(0.001, 2.0), "a scan point this near a map point after matching is an inlier, m"),
     "min_inlier_fraction": Field(0.55, number(0.0, 1.0), "... and at least this fraction of inliers"),

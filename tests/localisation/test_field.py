@@ -61,9 +61,25 @@ def test_bad_field_input_is_a_clear_error(kwargs, message):
         LikelihoodField.from_points(**kwargs)
 
 
-def test_pooling_never_lowers_the_field():
-    f = LikelihoodField.from_points(wall())
-    assert np.all(f.pooled(2) >= f.pooled(1)) and np.all(f.pooled(1) >= f.likelihood)
+def test_each_bound_level_is_the_maximum_over_the_window_ahead():
+    """Level h holds, per cell, the padded likelihood's maximum over the 2**h square ahead of it: the
+    upper bound branch and bound needs (a centred window would let a node underrate a child)."""
+    f = LikelihoodField.from_points(wall(n=40) + np.random.default_rng(0).normal(0, 0.05, (40, 2)))
+    pad, levels = 3, 4
+    b = f.bounds(levels, pad)
+    h, w = f.shape
+    assert b.shape == (levels, (h + 2 * pad) * (w + 2 * pad)) and b.dtype == np.float32
+    grid = b.reshape(levels, h + 2 * pad, w + 2 * pad)
+    assert np.array_equal(grid[0, pad:-pad, pad:-pad], f.likelihood)
+    assert not grid[0, :pad].any() and not grid[0, :, -pad:].any()           # the zero band
+    rng = np.random.default_rng(1)
+    for level in range(1, levels):
+        k = 2 ** level
+        for r, c in zip(rng.integers(0, h + 2 * pad, 200), rng.integers(0, w + 2 * pad, 200)):
+            assert grid[level, r, c] == grid[0, r:r + k, c:c + k].max()
+    assert f.bounds(levels, pad) is b                                          # cached
+    with pytest.raises(ValueError, match="levels >= 1"):
+        f.bounds(0, pad)
 
 
 def test_thinning_keeps_one_mean_per_square_and_caps_the_count():

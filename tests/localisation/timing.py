@@ -4,9 +4,12 @@ Run from the repository root::
 
     .venv/bin/python -m tests.localisation.timing [--fov 70] [--laps 2] [--profile]
 
-Scans are rendered before the clock starts, so only :meth:`Localiser.update` is
-timed: wall time (what the navigator waits) and this process's CPU time (what
-the machine's other load does not inflate), per keyframe, p50 / p95 / max.
+Scans are rendered before the clock starts, and the scan matching kernels are
+compiled (or loaded from numba's cache) first, so only :meth:`Localiser.update`
+is timed: wall time (what the navigator waits) and this process's CPU time, all
+its threads (what the machine's other load does not inflate), per keyframe,
+p50 / p95 / max. ``bench/localisation.py`` has the figures over several drives
+beside the exhaustive search's.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import time
 
 import numpy as np
 
+from fetchd.localisation import correlative
 from fetchd.localisation.localiser import Localiser
 
 from .synthetic import ate, drifted_odometry, furnished_room, pose_error, scan, square_path
@@ -35,15 +39,16 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     segs = furnished_room()
     scans = [scan(segs, t, args.fov, 160, rng=rng) for t in truth]
+    print(f"scan matching kernels compiled (or loaded) in {correlative.warm_up():.2f} s, not timed")
     loc = Localiser({}, odom[0])
     wall, cpu, poses = [], [], []
     prof = cProfile.Profile() if args.profile else None
     for k, (o, pts) in enumerate(zip(odom, scans)):
         if prof:
             prof.enable()
-        w0, c0 = time.perf_counter(), time.thread_time()
+        w0, c0 = time.perf_counter(), time.process_time()
         update = loc.update(o, pts, k / 5.0)
-        c1, w1 = time.thread_time(), time.perf_counter()
+        c1, w1 = time.process_time(), time.perf_counter()
         if prof:
             prof.disable()
         poses.append(update.pose)
