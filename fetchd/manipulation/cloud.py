@@ -17,8 +17,12 @@ core to refuse a "support" that cuts through the object, and the cluster
 choice prefers the cluster that fills the box. It also keeps how level each
 point's surface is (:func:`surface_up`, from the organised image grid, no
 neighbour search): the support is fitted on level points only, and the sweep
-asks whether the far side of an object was seen. Pixel centres are at integer
-coordinates, as in :mod:`fetchd.perception.geometry`.
+asks whether the far side of an object was seen. And it keeps which points
+lie just behind an occluder (:func:`behind_occluder`: a pixel next to them
+holds something much nearer the camera — the robot's own arm across the bottom
+of the view, a neighbour in front): the object may go on behind it unseen, so
+the sweep does not trust an extent that ends there. Pixel centres are at
+integer coordinates, as in :mod:`fetchd.perception.geometry`.
 """
 
 from __future__ import annotations
@@ -35,6 +39,12 @@ from ..perception.geometry import backproject, transform_points
 CORE = 0.5
 #: surface normals span this many pixels each way (at stride 1)
 NORMAL_BASELINE_PX = 8
+#: a pixel whose neighbour (up to this many pixels away, at stride 1) is nearer the camera ...
+OCCLUSION_PX = 2
+#: ... by more than this (m of depth) lies behind an occluder: more than a graspable object's
+#: own limb changes depth over a pixel or two (a 7 cm cylinder's, ~1.5 cm at 0.6 m), far less
+#: than the gap to a separate surface in front
+OCCLUSION_GAP = 0.03
 
 
 @dataclass(frozen=True)
@@ -48,7 +58,9 @@ class BoxCloud:
     ``max_points`` pixels); ``ray_origin`` the camera centre and ``ray_direction``
     the unit ray through the box centre, both in ``base_link``; ``up`` (N,) the
     cosine between each point's local surface normal and vertical (NaN where
-    its neighbours lack depth), see :func:`surface_up`.
+    its neighbours lack depth), see :func:`surface_up`; ``behind`` (N,) True
+    where a pixel beside the point holds a surface much nearer the camera, see
+    :func:`behind_occluder`.
     """
 
     points: np.ndarray
@@ -60,6 +72,7 @@ class BoxCloud:
     ray_origin: np.ndarray
     ray_direction: np.ndarray
     up: np.ndarray | None = None
+    behind: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
@@ -132,6 +145,8 @@ def box_cloud(frame: RGBDFrame, box, *, margin: float = 0.10, max_points: int = 
                                                 np.where(valid_p, patch, np.nan), intr))
     inner = (slice(top, top + rows.size), slice(left, left + cols.size))
     up_grid = surface_up(grid_p, k)[inner]
+    behind_grid = behind_occluder(np.where(valid_p, patch, np.nan),
+                                  max(1, int(round(OCCLUSION_PX / stride))))[inner]
     grid, valid = grid_p[inner], valid_p[inner]
     vi, ui = np.nonzero(valid)
     u, v = cols[ui], rows[vi]
@@ -140,7 +155,33 @@ def box_cloud(frame: RGBDFrame, box, *, margin: float = 0.10, max_points: int = 
     in_box = (u >= x1) & (u <= x2) & (v >= y1) & (v <= y2)
     in_core = (np.abs(u - bx) <= hw) & (np.abs(v - by) <= hh)
     return BoxCloud(points, np.stack([u, v], axis=1), in_box, in_core, (c0, r0, c1, r1), stride,
-                    origin, direction, up_grid[vi, ui])
+                    origin, direction, up_grid[vi, ui], behind_grid[vi, ui])
+
+
+def behind_occluder(depth: np.ndarray, reach: int, gap: float = OCCLUSION_GAP) -> np.ndarray:
+    """H×W bool: pixels with a neighbour up to ``reach`` pixels away along a row or a column whose
+    depth is smaller by more than ``gap`` (m).
+
+    Why: a camera sees the near side of an object only where nothing stands
+    in front of it. Where the image of a nearer surface (the robot's own
+    stowed arm across the bottom of the view, a neighbour in front) borders
+    the object's, the object may go on behind it: its extent there is a lower
+    bound, like an unseen far side — a banana whose lower half hides behind
+    the arm measured 1.9 cm of its 3.8 cm girth. The test is on depth alone
+    (no clusters yet), so it costs a few array shifts. Unknown depth is not an
+    occluder (a stereo camera's shadow beside every edge would flag them all).
+    """
+    h, w = depth.shape
+    out = np.zeros((h, w), dtype=bool)
+    with np.errstate(invalid="ignore"):
+        for d in range(1, reach + 1):
+            if d < h:
+                out[d:] |= depth[:-d] < depth[d:] - gap
+                out[:-d] |= depth[d:] < depth[:-d] - gap
+            if d < w:
+                out[:, d:] |= depth[:, :-d] < depth[:, d:] - gap
+                out[:, :-d] |= depth[:, d:] < depth[:, :-d] - gap
+    return out
 
 
 def surface_up(grid: np.ndarray, k: int) -> np.ndarray:

@@ -107,6 +107,7 @@ class Segmentation:
     neighbour_points: np.ndarray   # L×3: above the support, not the object
     clusters: int                  # clusters found (not counting noise)
     object_up: np.ndarray | None = None   # K: the object points' surface-normal cosine with vertical
+    object_behind: np.ndarray | None = None   # K: True where an occluder borders the point in the image
 
     @property
     def empty(self) -> bool:
@@ -125,4 +126,5 @@ def segment_object(cloud: BoxCloud, plane: Plane, *, threshold: float = 0.01, ep
         return Segmentation(np.zeros((0, 3)), pts, clusters)
     mine = labels == label
     up = None if cloud.up is None else cloud.up[above][mine]
-    return Segmentation(pts[mine], pts[~mine], clusters, up)
+    behind = None if cloud.behind is None else cloud.behind[above][mine]
+    return Segmentation(pts[mine], pts[~mine], clusters, up, behind)

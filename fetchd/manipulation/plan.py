@@ -217,7 +217,8 @@ def _candidates(cloud: BoxCloud, seg, shape: ObjectShape, ws: Workspace, gripper
     depression = math.atan2(cloud.ray_origin[2] - shape.top, float(np.linalg.norm(view)))
     sweep = min_width_sweep(obj[between], nb[nb[:, 2] >= tip], gripper, settings,
                             up=None if seg.object_up is None else seg.object_up[between], view=view,
-                            top_seen=depression >= math.radians(MIN_TOP_VIEW_DEG))
+                            top_seen=depression >= math.radians(MIN_TOP_VIEW_DEG),
+                            behind=None if seg.object_behind is None else seg.object_behind[between])
     closed, opened = gripper.aperture
     if sweep.verdict == "ok":
         return "pinch", z, sweep.candidates

@@ -27,7 +27,10 @@ A camera sees one side of an object: along the viewing direction the far
 side may be hidden, and the extent there is only a lower bound — a tall bottle
 seen from the side looks like a 1 cm shell. A yaw whose far end lies on a wall
 facing the camera, rather than on the edge of a top seen from above, is
-therefore not trusted (:func:`_far_side_seen`). What remains unsolved: an
+therefore not trusted (:func:`_far_side_seen`). Nor is a yaw whose either end
+lies just behind an occluder, something nearer the camera beside it in the image
+(:func:`_end_behind`): a banana half hidden behind the robot's own arm showed a
+1.9 cm sliver of its 3.8 cm girth. What remains unsolved: an
 object wider below than at its top (a bottle's shoulders under its cap) seen
 from above hides its far shoulder under the cap's edge, which *is* trusted.
 
@@ -64,6 +67,9 @@ FAR_EDGE = 0.004
 #: a far end on a surface whose normal is more than ~66° from vertical is on a wall; a round
 #: object's far limb seen from 50° above (normal 40° above horizontal, cos 0.64) is not
 WALL_COS = 0.4
+#: an extent end whose points are this share behind an occluder (:func:`~.cloud.behind_occluder`)
+#: is only a lower bound
+BEHIND_SHARE = 0.25
 #: the object's top is this percentile of its heights (a stray pixel is not the top)
 TOP_PERCENTILE = 98.0
 #: two candidates within this distance (m) and the separation in yaw are the same grasp
@@ -279,8 +285,31 @@ def _far_side_seen(pa, band, lo, hi, a, up, view, top_seen: bool = True) -> np.n
     return (np.abs(along) <= FAR_SIDE_SIN) | (top_seen & ((n == 0) | (level >= WALL_COS)))
 
 
+def _end_behind(pa, band, lo, hi, behind) -> np.ndarray:
+    """Per yaw: True when either end of the extent lies behind an occluder.
+
+    ``behind`` (M, per top-view cell) is the share of the cell's points that a
+    nearer surface borders in the image. An end whose points (within
+    ``FAR_EDGE`` of it, in the band) are ``BEHIND_SHARE`` or more of that kind
+    is where the view was cut, not where the object ends — on the near side as
+    much as on the far one, so both ends are checked.
+    """
+    k = pa.shape[1]
+    if behind is None:
+        return np.zeros(k, dtype=bool)
+    b = np.nan_to_num(behind)[:, None]
+    out = np.zeros(k, dtype=bool)
+    for end in (lo, hi):
+        at = band & (np.abs(pa - end[None, :]) <= FAR_EDGE)
+        n = at.sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            share = (at * b).sum(axis=0) / n
+        out |= (n > 0) & (share >= BEHIND_SHARE)
+    return out
+
+
 def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSettings, *,
-                    up=None, view=None, top_seen: bool = True) -> Sweep:
+                    up=None, view=None, top_seen: bool = True, behind=None) -> Sweep:
     """Sweep ``yaw_steps`` closing directions across the object.
 
     For each yaw the band runs along the closing axis through the middle of the
@@ -294,7 +323,10 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
     (:func:`~.cloud.surface_up`) and ``view`` the camera's horizontal viewing
     direction (x, y) at the object: with both, yaws whose far side was not seen
     (:func:`_far_side_seen`) neither make a grasp nor a ``too_narrow`` verdict;
-    ``top_seen`` False says the camera saw the object's top edge-on.
+    ``top_seen`` False says the camera saw the object's top edge-on. ``behind``
+    (K bool, optional: :attr:`~.cloud.BoxCloud.behind`) marks points an occluder
+    borders in the image; a yaw whose extent ends on them is not trusted either
+    (:func:`_end_behind`).
     """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     cell_up = None
@@ -303,6 +335,9 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
         view = np.asarray(view, dtype=np.float64) / (np.linalg.norm(view) or 1.0)
     else:
         xy = top_view(pts[:, :2], OBJECT_CELL)
+    cell_behind = None
+    if behind is not None:
+        _, cell_behind = top_view(pts[:, :2], OBJECT_CELL, np.asarray(behind, dtype=np.float64))
     nb = top_view(np.asarray(neighbours, dtype=np.float64).reshape(-1, 3)[:, :2], NEIGHBOUR_CELL)
     steps = int(settings.yaw_steps)
     yaws = np.arange(steps) * (math.pi / steps)
@@ -333,7 +368,8 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
     yaw_out = tuple(wrap_yaw(yaws).tolist())
     if not measured.any():
         return Sweep("no_points", (), yaw_out, tuple(width.tolist()))
-    seen = _far_side_seen(pa, band, lo, hi, a, cell_up, view, top_seen) & measured
+    seen = (_far_side_seen(pa, band, lo, hi, a, cell_up, view, top_seen) & measured
+            & ~_end_behind(pa, band, lo, hi, cell_behind))
     if not seen.any():                                             # nothing trusted: use what there is
         seen = measured
     out = (yaw_out, tuple(width.tolist()), tuple(bool(x) for x in seen))

@@ -196,13 +196,8 @@ class MappedBehaviours:
         for f in report.frontiers[:FALLBACK_TRIES]:
             route = plan_squeeze(grid, (pose.x, pose.y), f.goal, normal=normal)
             if route.ok:
-                job.goal_frontier = f.goal
-                job.goal_is_fallback = True
-                self.path = route.waypoints
-                self.follower.set_path(route.waypoints)
-                self.blacklist.pursue(f.goal, now, math.hypot(f.goal[0] - pose.x, f.goal[1] - pose.y))
-                return stop("plan", f"squeezing through a narrow gap to a frontier at "
-                                    f"({f.goal[0]:.2f}, {f.goal[1]:.2f})")
+                return self._set_out_for(job, f.goal, route.waypoints, pose, now,
+                                         "squeezing through a narrow gap to a frontier")
             self.blacklist.add(f.goal, now, f"no path even squeezing: {route.reason}")
         return None
 
@@ -216,15 +211,20 @@ class MappedBehaviours:
         for r in rejected[:FALLBACK_TRIES]:
             route = plan_crossing(self.grid, (pose.x, pose.y), r.goal, reach=self.cfg.robot_radius)
             if route.ok:
-                job.goal_frontier = r.goal
-                job.goal_is_fallback = True
-                self.path = route.waypoints
-                self.follower.set_path(route.waypoints)
-                self.blacklist.pursue(r.goal, now, math.hypot(r.goal[0] - pose.x, r.goal[1] - pose.y))
-                return stop("plan", f"crossing unknown space to a {r.reason.replace('_', ' ')} frontier at "
-                                    f"({r.goal[0]:.2f}, {r.goal[1]:.2f})")
+                return self._set_out_for(job, r.goal, route.waypoints, pose, now,
+                                         f"crossing unknown space to a {r.reason.replace('_', ' ')} frontier")
             self.blacklist.add(r.goal, now, f"no path even across unknown space: {route.reason}")
         return None
+
+    def _set_out_for(self, job: Job, goal, waypoints, pose: Pose2D, now: float, what: str) -> Command:
+        """Follow ``waypoints`` to a fallback frontier ``goal`` (a squeeze or a crossing), pursued
+        in the blacklist so a goal that is never reached is given up."""
+        job.goal_frontier = goal
+        job.goal_is_fallback = True
+        self.path = waypoints
+        self.follower.set_path(waypoints)
+        self.blacklist.pursue(goal, now, math.hypot(goal[0] - pose.x, goal[1] - pose.y))
+        return stop("plan", f"{what} at ({goal[0]:.2f}, {goal[1]:.2f})")
 
     def _pursue_first(self, job: Job, goals, pose: Pose2D, now: float, blocked,
                       reach: float, fallback: bool = False) -> Command | None:
