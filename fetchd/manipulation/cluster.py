@@ -18,7 +18,11 @@ Which cluster is the object: the detector's box centre looks at the object,
 so the clusters whose points come nearest the box centre's ray (within
 ``eps`` of the nearest) are candidates, and of those the one with most points
 inside the detection box wins — a neighbour in the margin loses to the object
-that fills the box.
+that fills the box. An object stands on the support: a cluster whose lowest
+point hangs more than ``FLOATING`` above it (the robot's own stowed arm across
+the bottom of the view, close to the camera and so rich in points) is a
+candidate only when no cluster standing on the support is — a banana seen past
+the arm was otherwise measured as the gripper's 1.6 cm profile.
 """
 
 from __future__ import annotations
@@ -79,8 +83,17 @@ def euclidean_clusters(points, eps: float = 0.015, min_points: int = 30) -> np.n
     return labels
 
 
-def pick_cluster(points, labels, ray_origin, ray_direction, in_box, eps: float = 0.015) -> int:
-    """The object's label (see the module docstring), or −1 when there is no cluster."""
+#: a cluster whose lowest point is more than this (m) above the support does not stand on it
+FLOATING = 0.05
+
+
+def pick_cluster(points, labels, ray_origin, ray_direction, in_box, eps: float = 0.015,
+                 heights=None) -> int:
+    """The object's label (see the module docstring), or −1 when there is no cluster.
+
+    ``heights`` (N, optional) are the points' heights above the support; with
+    them, clusters standing on it are preferred to floating ones.
+    """
     pts = np.asarray(points, dtype=np.float64)
     keep = labels >= 0
     if not keep.any():
@@ -91,6 +104,12 @@ def pick_cluster(points, labels, ray_origin, ray_direction, in_box, eps: float =
     dist = np.linalg.norm(rel - along[:, None] * dirn, axis=1)
     lab = labels[keep]
     k = int(lab.max()) + 1
+    if heights is not None:
+        lowest = np.full(k, np.inf)
+        np.minimum.at(lowest, lab, np.asarray(heights, dtype=np.float64)[keep])
+        standing = lowest <= FLOATING
+        if standing.any():
+            dist = np.where(standing[lab], dist, np.inf)
     nearest = np.full(k, np.inf)
     np.minimum.at(nearest, lab, dist)
     inside = np.bincount(lab, weights=np.asarray(in_box)[keep].astype(np.float64), minlength=k)
@@ -117,10 +136,12 @@ class Segmentation:
 def segment_object(cloud: BoxCloud, plane: Plane, *, threshold: float = 0.01, eps: float = 0.015,
                    min_points: int = 30) -> Segmentation:
     """Drop the plane's inliers and everything below it, cluster the rest, pick the object."""
-    above = plane.distance(cloud.points) > threshold
+    height = plane.distance(cloud.points)
+    above = height > threshold
     pts = cloud.points[above]
     labels = euclidean_clusters(pts, eps, min_points)
-    label = pick_cluster(pts, labels, cloud.ray_origin, cloud.ray_direction, cloud.in_box[above], eps)
+    label = pick_cluster(pts, labels, cloud.ray_origin, cloud.ray_direction, cloud.in_box[above], eps,
+                         heights=height[above])
     clusters = int(labels.max()) + 1 if labels.size else 0
     if label < 0:
         return Segmentation(np.zeros((0, 3)), pts, clusters)

@@ -10,8 +10,9 @@ same frame and settings always give the same plan (the RANSAC RNG is seeded).
 Why refusals are typed: what happens next depends on why — ``out_of_reach``
 means move the base and plan again, ``too_wide``/``too_narrow``/``too_low``
 mean this gripper cannot take the object from the top (tell the user),
-``no_points`` means look again (closer, another angle). The caller branches
-on :class:`RejectCause`, never on the reason's words. The checks run in that
+``no_points`` means look again (closer, another angle; also when the object is
+partly hidden behind something nearer the camera, such as the robot's own
+arm). The caller branches on :class:`RejectCause`, never on the reason's words. The checks run in that
 order of permanence: what the object is (no points, too low, too wide or
 narrow) before where the robot stands (out of reach), so a base move is only
 asked for an object the gripper can take.
@@ -225,6 +226,10 @@ def _candidates(cloud: BoxCloud, seg, shape: ObjectShape, ws: Workspace, gripper
     if sweep.verdict == "no_points":
         raise GraspRejected(RejectCause.NO_POINTS, f"too few object points between the fingers' height "
                             f"({tip:.3f} m) and the top ({shape.top:.3f} m)")
+    if sweep.verdict == "hidden":
+        raise GraspRejected(RejectCause.NO_POINTS, "the object is partly hidden behind something nearer the "
+                            "camera: across every closing direction its edge is where the view was cut, "
+                            "so its width is unknown; look from elsewhere")
     if sweep.verdict == "too_narrow":
         raise GraspRejected(RejectCause.TOO_NARROW, f"the object is {sweep.min_width * 100:.1f} cm across at "
                             f"its narrowest; the gripper closes to {closed * 100:.1f} cm")

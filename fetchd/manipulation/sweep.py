@@ -223,7 +223,8 @@ def rank(candidates: list[GraspCandidate], separation_deg: float, limit: int) ->
 @dataclass(frozen=True)
 class Sweep:
     """The sweep's result: ``verdict`` is ``ok`` (``candidates`` ranked, best first, spread out
-    for re-grasps), ``too_wide``, ``too_narrow`` or ``no_points``; ``yaws`` and ``widths``
+    for re-grasps), ``too_wide``, ``too_narrow``, ``no_points`` or ``hidden`` (every yaw's
+    extent ends behind an occluder: look from elsewhere); ``yaws`` and ``widths``
     per step (NaN where the band held too few points) for pictures and reasons."""
 
     verdict: str
@@ -289,10 +290,11 @@ def _end_behind(pa, band, lo, hi, behind) -> np.ndarray:
     """Per yaw: True when either end of the extent lies behind an occluder.
 
     ``behind`` (M, per top-view cell) is the share of the cell's points that a
-    nearer surface borders in the image. An end whose points (within
-    ``FAR_EDGE`` of it, in the band) are ``BEHIND_SHARE`` or more of that kind
-    is where the view was cut, not where the object ends — on the near side as
-    much as on the far one, so both ends are checked.
+    nearer surface borders in the image, on a surface that is not a wall (see
+    :func:`min_width_sweep`). An end whose points (within ``FAR_EDGE`` of it, in
+    the band) are ``BEHIND_SHARE`` or more of that kind is where the view was
+    cut, not where the object ends — on the near side as much as on the far
+    one, so both ends are checked.
     """
     k = pa.shape[1]
     if behind is None:
@@ -326,7 +328,10 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
     ``top_seen`` False says the camera saw the object's top edge-on. ``behind``
     (K bool, optional: :attr:`~.cloud.BoxCloud.behind`) marks points an occluder
     borders in the image; a yaw whose extent ends on them is not trusted either
-    (:func:`_end_behind`).
+    (:func:`_end_behind`) — unless they lie on a wall (normal within ``WALL_COS``
+    of horizontal, when ``up`` is given): a box's front face whose foot is hidden
+    still bounds the box, where the upper half of a round object (a banana's
+    girth) goes on outwards below the cut.
     """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     cell_up = None
@@ -337,7 +342,10 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
         xy = top_view(pts[:, :2], OBJECT_CELL)
     cell_behind = None
     if behind is not None:
-        _, cell_behind = top_view(pts[:, :2], OBJECT_CELL, np.asarray(behind, dtype=np.float64))
+        cut_points = np.asarray(behind, dtype=bool)
+        if up is not None:
+            cut_points = cut_points & ~(np.asarray(up, dtype=np.float64) < WALL_COS)
+        _, cell_behind = top_view(pts[:, :2], OBJECT_CELL, cut_points.astype(np.float64))
     nb = top_view(np.asarray(neighbours, dtype=np.float64).reshape(-1, 3)[:, :2], NEIGHBOUR_CELL)
     steps = int(settings.yaw_steps)
     yaws = np.arange(steps) * (math.pi / steps)
@@ -368,11 +376,15 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
     yaw_out = tuple(wrap_yaw(yaws).tolist())
     if not measured.any():
         return Sweep("no_points", (), yaw_out, tuple(width.tolist()))
-    seen = (_far_side_seen(pa, band, lo, hi, a, cell_up, view, top_seen) & measured
-            & ~_end_behind(pa, band, lo, hi, cell_behind))
+    cut = measured & _end_behind(pa, band, lo, hi, cell_behind)    # a lower bound: ends behind an occluder
+    seen = _far_side_seen(pa, band, lo, hi, a, cell_up, view, top_seen) & measured & ~cut
     if not seen.any():                                             # nothing trusted: use what there is
-        seen = measured
+        seen = measured & ~cut
     out = (yaw_out, tuple(width.tolist()), tuple(bool(x) for x in seen))
+    if not seen.any():
+        # every extent ends where something nearer cut the view: the object was not seen whole,
+        # and a sliver of it is neither a grasp nor proof that it is too narrow
+        return Sweep("hidden", (), *out)
     closed, opened = gripper.aperture
     narrowest = float(np.nanmin(np.where(seen, width, np.nan)))
     # with the view known (far sides checked), a narrowest width within NARROW_TOLERANCE of the
@@ -385,7 +397,9 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
     width = np.where(seen, np.maximum(width, closed + settings.min_squeeze), width)
     fits = seen & (width + settings.width_margin <= opened)
     if not fits.any():
-        return Sweep("too_wide", (), *out)
+        # a width cut by an occluder is a lower bound: one that would fit may hide the narrow way
+        hidden = (cut & (width + settings.width_margin <= opened)).any()
+        return Sweep("hidden" if hidden else "too_wide", (), *out)
     idx = np.flatnonzero(fits)
     mids = c[None, :] + ((lo[idx] + hi[idx]) / 2)[:, None] * a[idx] + f_mid[idx, None] * f[idx]
     openings = width[idx] + settings.width_margin
