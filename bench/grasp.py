@@ -50,7 +50,6 @@ import subprocess
 import sys
 import threading
 import time
-import tomllib
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
@@ -182,19 +181,6 @@ def load_rows(path: Path, setups: dict) -> tuple[dict, int]:
                 continue
             rows[_key(row)] = row
     return rows, other
-
-
-def parse_set(text: str) -> tuple[str, str, object]:
-    """``"manipulation.carry_height=0.4"`` → ("manipulation", "carry_height", 0.4); bare words are strings."""
-    key, sep, raw = text.partition("=")
-    section, dot, name = key.strip().partition(".")
-    if not (sep and dot and section and name):
-        raise ValueError(f"--set {text!r}: expected SECTION.KEY=VALUE")
-    try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw.strip()
-    return section, name, value
 
 
 # --- the report ------------------------------------------------------------------------------
@@ -373,9 +359,10 @@ def main(argv=None) -> int:
     try:
         width, height = (int(v) for v in args.camera.lower().split("x"))
         overrides: dict = {"sim": {"camera_width": width, "camera_height": height}}
+        from fetchd.config import parse_override     # the one --set parser
         for text in args.set:
-            section, name, value = parse_set(text)
-            overrides.setdefault(section, {})[name] = value
+            for section, values in parse_override(text).items():
+                overrides.setdefault(section, {}).update(values)
     except ValueError as exc:
         ap.error(str(exc))
     if args.resume and not args.json:

@@ -43,14 +43,13 @@ def _faces_on_demand(perception, runner: MissionRunner, navigator) -> None:
     if faces is None:
         return
     from ..perception.face_demand import FacesOnDemand
-    from ..targets import Kind, Target
+    from ..targets import Kind
 
-    def wanted() -> bool:
+    def wanted() -> bool:          # on the perception thread, every frame: no status() dicts here
         if runner.effects.person_wanted():
             return True
-        job = (navigator.status() or {}).get("job") or {}
-        target = job.get("target")
-        return bool(target) and Target.parse(target).kind is Kind.PERSON
+        target = navigator.target()
+        return target is not None and target.kind is Kind.PERSON
 
     perception.faces = FacesOnDemand(faces, wanted)
 

@@ -374,6 +374,12 @@ class Navigator(MappedBehaviours):
         ok, buf = cv2.imencode(".png", image)
         return buf.tobytes()
 
+    def target(self) -> Target | None:
+        """What the running job looks for (None: no job, or one with no target). Cheap, unlike
+        :meth:`status`: callers on a per-frame path ask this."""
+        job = self._job
+        return None if job is None else job.target
+
     def status(self) -> dict:
         job = self._job
         return {"mode": self.cfg.mode, "job": job.to_dict() if job else None,

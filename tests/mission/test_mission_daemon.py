@@ -295,3 +295,17 @@ def test_kill_9_mid_mission_then_restart_reports_interrupted_and_nothing_moves()
         assert_interrupted_and_still(state, job, "SEARCH", {"drivers": {"default": "fake"}})
     finally:
         shutil.rmtree(state, ignore_errors=True)
+
+
+def test_the_navigator_names_its_target_cheaply_for_the_per_frame_face_gate(daemon):
+    """The face-recognition gate asks ``navigator.target()`` every frame (never a status dict):
+    it is the running approach's target, and None once the job has ended."""
+    assert daemon.navigator.target() is None
+    daemon.navigator.approach("cup")
+    try:
+        target = daemon.navigator.target()
+        assert target is not None and str(target) == "cup"
+        assert target.kind.value == "object"
+    finally:
+        daemon.navigator.cancel("test done")
+    assert daemon.navigator.target() is None
