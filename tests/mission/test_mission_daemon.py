@@ -300,6 +300,8 @@ def test_kill_9_mid_mission_then_restart_reports_interrupted_and_nothing_moves()
 def test_the_navigator_names_its_target_cheaply_for_the_per_frame_face_gate(daemon):
     """The face-recognition gate asks ``navigator.target()`` every frame (never a status dict):
     it is the running approach's target, and None once the job has ended."""
+    with connect(daemon.server.address) as c:     # a latch an earlier test left must not refuse the approach
+        c.call("reset_estop")
     assert daemon.navigator.target() is None
     daemon.navigator.approach("cup")
     try:
