@@ -9,7 +9,7 @@ from .. import __version__
 from .commands import COMMANDS
 
 # importing a module registers its subcommands
-from . import run_cmd, demo_cmd, tools_cmd, hil_cmd  # noqa: F401,E402
+from . import run_cmd, demo_cmd, tools_cmd, hil_cmd, grasp_cmd  # noqa: F401,E402
 
 
 def build_parser() -> argparse.ArgumentParser:

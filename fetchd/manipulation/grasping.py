@@ -181,9 +181,19 @@ class GraspPhases:
                     last = exc
                     continue
                 return c, line, line[0]
-        if last is not None and self._worth_moving(plan.point):
+        # where the lowest pre-grasp fits best: the base move aims there (the grasp, lower, fits too)
+        pre_point = (plan.x, plan.y, plan.z + min(rises))
+        try:
+            self.ik.best_radius(pre_point[2])
+        except Unreachable as exc:
+            if exc.direction == "high":
+                self._fail_attempt(job, Cause.TOO_HIGH, f"the grasp point is {plan.z:.3f} m up; with even a "
+                                   f"{min(rises) * 100:.0f} cm pre-grasp above it the arm cannot reach it "
+                                   f"top-down from anywhere ({exc.reason})", retry=False)
+                return None
+        if last is not None and self._worth_moving(pre_point):
             # the grasp point is at the edge of the workspace: from the best radius a descent may fit
-            self._reposition(job, None, None, last.reason, point=(plan.x, plan.y, plan.z))
+            self._reposition(job, None, None, last.reason, point=pre_point)
         else:
             self._fail_attempt(job, Cause.JOINT_LIMIT if last is None else cause_of(last.cause.value),
                                f"no candidate grasp has a descent within the arm's limits: {last}", retry=False)

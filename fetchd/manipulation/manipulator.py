@@ -286,6 +286,9 @@ class Manipulator(GraspPhases, PlacePhases):
             stamp = time.strftime("%Y%m%d-%H%M%S")
             path = self.picture_dir / f"grasp-{stamp}-{job.attempt}-{what}.png"
             self.last_picture = job.picture = str(save_grasp_picture(path, pic.image))
+            if self.cfg.save_frames:
+                from .frame_file import save_grasp_frame
+                save_grasp_frame(path.with_suffix(".npz"), frame, det.box, str(job.target))
         except Exception:
             log.exception("could not save the grasp picture to %s", self.picture_dir)
 

@@ -3,7 +3,7 @@
 Why a closed set of causes beside the reason in words: the mission decides
 what to do next from the cause — ``not_found`` means search again,
 ``out_of_reach`` after the allowed base moves means approach again,
-``too_wide`` / ``too_narrow`` / ``too_low`` mean this gripper cannot take the
+``too_wide`` / ``too_narrow`` / ``too_low`` / ``too_high`` mean this gripper (or arm) cannot take the
 object (tell the user), ``not_held`` after every attempt means give up on this
 object, ``estop`` / ``cancelled`` / ``rejected`` mean someone or something
 stopped the robot. The planner's and the IK's own causes
@@ -32,6 +32,7 @@ class Cause(str, enum.Enum):
     TOO_WIDE = "too_wide"
     TOO_NARROW = "too_narrow"
     OUT_OF_REACH = "out_of_reach"      #: still out of reach after the allowed base moves
+    TOO_HIGH = "too_high"              #: above the arm's top-down reach (with a pre-grasp) wherever the base stands
     JOINT_LIMIT = "joint_limit"        #: in reach, but no wrist roll or pitch within the limits
     NOT_HELD = "not_held"              #: every attempt was verified empty
     UNCERTAIN = "uncertain"            #: the verification could not tell (never reported as held)

@@ -82,6 +82,28 @@ def wrap_yaw(a):
     return (a + math.pi / 2) % math.pi - math.pi / 2
 
 
+def _cell_index(xy: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's top-view cell (an index into the occupied cells, in a fixed order) and the
+    cells' point counts."""
+    ij = np.floor(xy / cell).astype(np.int64)
+    ij -= ij.min(axis=0)
+    key = ij[:, 0] * (int(ij[:, 1].max()) + 1) + ij[:, 1]
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return inverse.reshape(-1), counts
+
+
+def top_view_max(xy: np.ndarray, cell: float, values: np.ndarray) -> np.ndarray:
+    """The largest of ``values`` per cell of :func:`top_view` (same cells, same order): the top
+    of each column of the object, where a mean would mix a round side's upper and lower
+    surfaces seen through one column."""
+    if xy.shape[0] == 0:
+        return np.zeros(0)
+    inverse, counts = _cell_index(xy, cell)
+    out = np.full(counts.size, -np.inf)
+    np.maximum.at(out, inverse, np.asarray(values, dtype=np.float64))
+    return out
+
+
 def top_view(xy: np.ndarray, cell: float, values: np.ndarray | None = None):
     """The mean (x, y) of the points in each occupied ``cell``-sized square: the object seen
     from above, at a fixed resolution however many pixels it covers (a close object's 10k
@@ -92,10 +114,7 @@ def top_view(xy: np.ndarray, cell: float, values: np.ndarray | None = None):
     if xy.shape[0] == 0:
         empty = xy.reshape(0, 2)
         return empty if values is None else (empty, np.zeros(0))
-    ij = np.floor(xy / cell).astype(np.int64)
-    ij -= ij.min(axis=0)
-    key = ij[:, 0] * (int(ij[:, 1].max()) + 1) + ij[:, 1]
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    inverse, counts = _cell_index(xy, cell)
     sums = np.stack([np.bincount(inverse, weights=xy[:, 0]), np.bincount(inverse, weights=xy[:, 1])], axis=1)
     cells = sums / counts[:, None]
     if values is None:
@@ -310,6 +329,77 @@ def _end_behind(pa, band, lo, hi, behind) -> np.ndarray:
     return out
 
 
+#: the band's top profile: cells within this (m) of its highest, but no more than TOP_SHARE of the
+#: band's rise above the finger tips, trace the object's crest
+TOP_DEPTH = 0.006
+TOP_SHARE = 0.5
+#: a profile needs this many cells, and its parabola this fall (m) over them, to place the crest
+#: at the vertex
+MIN_TOP_CELLS = 5
+MIN_CREST_DROP = 0.003
+#: a mirrored end this little (m) past the seen one is the crest's noise, not a hidden side
+MIRROR_MIN = 0.004
+
+
+def _crest(pa, band, z) -> np.ndarray:
+    """Per yaw: where along the closing axis the object's top is highest in the band.
+
+    A lying round object's top (a banana's, a can's) is its middle: a parabola
+    fitted to the top of its profile, ``z`` against the position along the
+    axis, peaks there even when only the near part of the crest is seen (the
+    camera low beside it). A flat top has no peak: its crest is the middle of
+    its highest cells. NaN where the band holds no heights.
+    """
+    k = pa.shape[1]
+    out = np.full(k, np.nan)
+    if z is None:
+        return out
+    known = np.isfinite(z)
+    for j in range(k):
+        m = band[:, j] & known
+        if m.sum() < MIN_TOP_CELLS:
+            continue
+        s, h = pa[m, j], z[m]
+        hi, lo = float(h.max()), float(h.min())
+        top = h >= hi - min(TOP_DEPTH, TOP_SHARE * (hi - lo))
+        st, ht = s[top], h[top]
+        out[j] = float(np.mean(st))
+        if st.size >= MIN_TOP_CELLS and np.ptp(st) > 0:
+            d = st - out[j]
+            a2, a1, _ = np.polyfit(d, ht, 2)
+            if a2 < 0:
+                vertex = float(np.clip(-a1 / (2 * a2), d.min(), d.max()))
+                drop = -a2 * float(np.max((d - vertex) ** 2))
+                # a real crest: the parabola falls by most of the top's height range and by more
+                # than noise; a flat top's noise fits a shallow one whose vertex means nothing
+                if drop >= max(MIN_CREST_DROP, 0.5 * float(np.ptp(ht))):
+                    out[j] += vertex
+    return out
+
+
+def _mirror_about_crest(lo, hi, crest) -> tuple[np.ndarray, np.ndarray]:
+    """Per yaw: the extent widened to be symmetric about the crest (each end at least as far
+    from it as the other).
+
+    Why: from a camera low beside a round object, the limb where the line of
+    sight grazes the surface hides everything behind it — 10° above a lying
+    banana the far side shows a sixth of its half-girth, and the extent across
+    it came out 1.8 cm of its 3.7 — yet the surface there faces up enough to
+    pass for a seen edge. And "far" is not only along the view: a banana lying
+    20° off the line of sight hides its far flank from a closing axis straight
+    across the view (2.0 cm measured). Household objects are near-symmetric
+    about their crest, so the side the camera sees, mirrored about the crest,
+    bounds the side it does not, where it reaches ``MIRROR_MIN`` past it (symmetry completion, as in Bohg et al., "Mind
+    the gap", ICRA 2011). It only ever widens an extent, so a seen side reaching
+    past the mirror is kept, and a symmetric object seen whole is unchanged.
+    """
+    ok = np.isfinite(crest)
+    c = np.where(ok, crest, 0.0)
+    low, high = 2 * c - hi, 2 * c - lo                              # each end mirrored about the crest
+    return (np.where(ok & (low < lo - MIRROR_MIN), low, lo),
+            np.where(ok & (high > hi + MIRROR_MIN), high, hi))
+
+
 def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSettings, *,
                     up=None, view=None, top_seen: bool = True, behind=None) -> Sweep:
     """Sweep ``yaw_steps`` closing directions across the object.
@@ -371,13 +461,17 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
     f_mid = f_mid + np.where(sparse, shifts[best], 0.0)
     band = np.abs(pf - f_mid) <= half
     lo, hi = _extent(pa, band)
+    seen_lo, seen_hi = lo, hi
+    if view is not None:                   # a one-sided view: complete the hidden side by symmetry
+        crest = _crest(pa, band, top_view_max(pts[:, :2], OBJECT_CELL, pts[:, 2]))
+        lo, hi = _mirror_about_crest(lo, hi, crest)
     measured = band.sum(axis=0) >= MIN_BAND_POINTS
     width = np.where(measured, hi - lo, np.nan)
     yaw_out = tuple(wrap_yaw(yaws).tolist())
     if not measured.any():
         return Sweep("no_points", (), yaw_out, tuple(width.tolist()))
-    cut = measured & _end_behind(pa, band, lo, hi, cell_behind)    # a lower bound: ends behind an occluder
-    seen = _far_side_seen(pa, band, lo, hi, a, cell_up, view, top_seen) & measured & ~cut
+    cut = measured & _end_behind(pa, band, seen_lo, seen_hi, cell_behind)   # a lower bound: cut by an occluder
+    seen = _far_side_seen(pa, band, seen_lo, seen_hi, a, cell_up, view, top_seen) & measured & ~cut
     if not seen.any():                                             # nothing trusted: use what there is
         seen = measured & ~cut
     out = (yaw_out, tuple(width.tolist()), tuple(bool(x) for x in seen))

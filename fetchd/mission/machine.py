@@ -58,7 +58,7 @@ MANIP_INTERRUPTED = frozenset({MC.ESTOP, MC.CANCELLED, MC.REJECTED, MC.REPLACED}
 #: table) and a joint limit are as much about where the robot stood as the empty hand is
 MANIP_RESEARCH = frozenset({MC.NOT_HELD, MC.UNCERTAIN, MC.NOT_FOUND, MC.OUT_OF_REACH, MC.NO_POINTS,
                             MC.TIMEOUT, MC.BLOCKED, MC.JOINT_LIMIT})
-MANIP_UNGRASPABLE = frozenset({MC.TOO_WIDE, MC.TOO_NARROW, MC.TOO_LOW})
+MANIP_UNGRASPABLE = frozenset({MC.TOO_WIDE, MC.TOO_NARROW, MC.TOO_LOW, MC.TOO_HIGH})
 NAV_FAILURE = {NC.NOT_FOUND: MissionCause.NOT_FOUND, NC.UNREACHABLE: MissionCause.UNREACHABLE,
                NC.LOST_TARGET: MissionCause.LOST_TARGET, NC.BLOCKED: MissionCause.BLOCKED,
                NC.TIMEOUT: MissionCause.TIMEOUT, NC.ERROR: MissionCause.ERROR}
@@ -328,7 +328,8 @@ def _grasp_failed(s: MissionState, inp: I.ManipResult, now: float, out: list) ->
                      now, out, detail=cause.value, say=f"I could not pick up {what}.")
     if cause in MANIP_UNGRASPABLE:
         words = cause.value.replace("_", " ")
-        return _fail(s, MissionCause.UNGRASPABLE, f"I cannot grasp {what}: it is {words} for my gripper "
+        part = "arm" if cause is MC.TOO_HIGH else "gripper"
+        return _fail(s, MissionCause.UNGRASPABLE, f"I cannot grasp {what}: it is {words} for my {part} "
                      f"({inp.reason or 'no reason given'})", now, out, detail=cause.value,
                      say=f"I cannot grasp {what}: it is {words}.")
     mc = {MC.TIMEOUT: MissionCause.TIMEOUT, MC.ERROR: MissionCause.ERROR}.get(cause, MissionCause.GRASP_FAILED)

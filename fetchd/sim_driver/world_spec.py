@@ -11,7 +11,8 @@ of draws, so the same seed always yields the same world on every machine.
 
 Coordinates: metres, the world frame's origin at the house's south-west
 corner, z up. Every graspable object stands on the floor or on a table no
-higher than 0.45 m, away from walls, where the arm can reach it.
+higher than ``TABLE_MAX_HEIGHT``, away from walls, where the arm can reach it
+top-down.
 """
 
 from __future__ import annotations
@@ -29,7 +30,11 @@ WALL_THICKNESS = 0.1
 WALL_HEIGHT = 2.0
 DOOR_WIDTH = 0.9
 MAX_EXTENT = 15.0
-TABLE_MAX_HEIGHT = 0.45
+#: tables are this high (m): coffee tables and benches. Higher ones put a lying banana's grasp
+#: (3.5 cm above the top) plus the shortest pre-grasp (3 cm) above the built-in arm's top-down
+#: reach, 0.46 m at best: a WidowX 250 on the base's top, as on a LoCoBot
+TABLE_MIN_HEIGHT = 0.28
+TABLE_MAX_HEIGHT = 0.36
 #: free floor kept around tables so the robot (0.35 m across) can drive up to them
 TABLE_CLEARANCE = 0.5
 #: objects on tables stand at most this far in from an edge (the arm reaches ~0.4 m past it)
@@ -196,19 +201,19 @@ def home_1() -> WorldSpec:
              ((0.0, 5.0, 5.0, 5.0), [3.5])]            # living | study
     furniture = (
         walls(size, inner),
-        table("living_table", 3.4, 2.6, 0.0, 0.9, 0.6, 0.40),
+        table("living_table", 3.4, 2.6, 0.0, 0.9, 0.6, 0.34),
         chair("living_chair", 3.4, 1.8, math.pi / 2),
         clutter_box("living_box", 1.0, 0.7, 0.3, (0.2, 0.15, 0.15), BOX_RGBAS[0]),
-        table("kitchen_table", 7.5, 2.0, 0.0, 1.2, 0.7, 0.42),
+        table("kitchen_table", 7.5, 2.0, 0.0, 1.2, 0.7, 0.36),
         chair("kitchen_chair", 7.5, 2.8, -math.pi / 2),
         clutter_box("kitchen_box", 9.3, 0.6, 0.0, (0.25, 0.2, 0.2), BOX_RGBAS[1]),
-        table("study_table", 1.5, 7.0, 0.0, 1.0, 0.6, 0.44),
+        table("study_table", 1.5, 7.0, 0.0, 1.0, 0.6, 0.36),
         clutter_box("bedroom_box", 9.2, 7.2, 0.5, (0.3, 0.2, 0.25), BOX_RGBAS[2]),
     )
     objects = (
-        ObjectSpec("cup_1", "cup", 3.05, 2.55, 0.40, 0.0),
+        ObjectSpec("cup_1", "cup", 3.05, 2.55, 0.34, 0.0),
         ObjectSpec("banana_1", "banana", 2.2, 3.6, 0.0, 0.4),
-        ObjectSpec("bowl_1", "bowl", 7.3, 1.9, 0.42, 0.0),
+        ObjectSpec("bowl_1", "bowl", 7.3, 1.9, 0.36, 0.0),
         ObjectSpec("bottle_1", "bottle", 2.5, 6.4, 0.0, 0.0),
         ObjectSpec("cup_2", "cup", 7.8, 6.0, 0.0, 1.2),
     )
@@ -363,7 +368,7 @@ def random_home(seed: int, tag_ids: tuple[int, ...] = (0,)) -> WorldSpec:
     for i, room in enumerate(rooms):
         w = float(rng.uniform(0.6, 1.2))
         d = float(rng.uniform(0.5, 0.8))
-        h = round(float(rng.uniform(0.35, TABLE_MAX_HEIGHT)), 2)
+        h = round(float(rng.uniform(TABLE_MIN_HEIGHT, TABLE_MAX_HEIGHT)), 2)
         spot = placer.place(room, math.hypot(w, d) / 2, margin=TABLE_CLEARANCE)
         if spot is not None:
             t = table(f"table_{i}", spot[0], spot[1], 0.0, w, d, h)

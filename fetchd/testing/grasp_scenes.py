@@ -8,7 +8,8 @@ rim — and checks the plan against that, not against another implementation.
 
 Primitives: :class:`Cuboid` (a box turned by ``yaw`` about its vertical axis,
 standing on ``z``), :class:`Tube` (a vertical cylinder; with ``inner_radius``
-a cup or bowl-like ring with a ``bottom``), a floor at z = 0. The render also
+a cup or bowl-like ring with a ``bottom``), :class:`Log` (a cylinder lying on
+its side: a banana's girth, a can rolled over), a floor at z = 0. The render also
 returns, per pixel, the index of the object hit (−1 for the floor or
 nothing), from which :func:`object_box` gives the exact detection box.
 """
@@ -52,6 +53,19 @@ class Tube:
     height: float
     inner_radius: float = 0.0
     bottom: float = 0.0
+
+
+@dataclass(frozen=True)
+class Log:
+    """A cylinder of ``radius`` and ``length`` lying on its side on ``z``, its axis horizontal
+    along ``yaw``, centred over (x, y)."""
+
+    x: float
+    y: float
+    z: float
+    radius: float
+    length: float
+    yaw: float = 0.0
 
 
 def _first(t: np.ndarray, ok: np.ndarray, best: np.ndarray, label: np.ndarray, k: int) -> None:
@@ -112,6 +126,23 @@ def _tube(o, d, tb: Tube, best, label, k) -> None:
         _first(t_bot, rho_at(t_bot) < tb.inner_radius, best, label, k)      # inside floor
 
 
+def _log(o, d, lg: Log, best, label, k) -> None:
+    cy, sy = math.cos(lg.yaw), math.sin(lg.yaw)
+    rot = np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])     # world → log frame (axis x)
+    ol = rot @ (np.asarray(o, dtype=np.float64) - np.array([lg.x, lg.y, lg.z + lg.radius]))
+    dl = d @ rot.T
+    # the round surface: y² + z² = r² in the log frame (the axis is x), within the length
+    swapped_o = np.array([ol[1], ol[2], ol[0]])
+    swapped_d = np.stack([dl[..., 1], dl[..., 2], dl[..., 0]], axis=-1)
+    t_in, _, ok = _cylinder_roots(swapped_o, swapped_d, 0.0, 0.0, lg.radius)
+    _first(t_in, ok & (np.abs(ol[0] + t_in * dl[..., 0]) <= lg.length / 2), best, label, k)
+    for end in (-lg.length / 2, lg.length / 2):                          # the flat ends
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (end - ol[0]) / dl[..., 0]
+        r = np.hypot(ol[1] + t * dl[..., 1], ol[2] + t * dl[..., 2])
+        _first(t, r <= lg.radius, best, label, k)
+
+
 def render(objects, cam: np.ndarray, intr: Intrinsics = CAMERA, *, floor: bool = True,
            noise: float = 0.0, seed: int = 0, max_range: float = 4.0, stamp: float = 0.0
            ) -> tuple[RGBDFrame, np.ndarray]:
@@ -134,6 +165,8 @@ def render(objects, cam: np.ndarray, intr: Intrinsics = CAMERA, *, floor: bool =
             _first(t, ok, best, label, k)
         elif isinstance(obj, Tube):
             _tube(o, d, obj, best, label, k)
+        elif isinstance(obj, Log):
+            _log(o, d, obj, best, label, k)
         else:
             raise TypeError(f"unknown primitive {obj!r}")
     depth = np.where(best <= max_range, best, np.nan)   # optical z: rays have z = 1

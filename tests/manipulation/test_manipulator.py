@@ -102,3 +102,19 @@ def test_a_new_request_replaces_the_job_with_its_own_event(tmp_path):
     assert first["job"] == "grasp" and first["cause"] == "replaced"
     rig.run(20, until=lambda: len(rig.results()) > 1)
     assert rig.results()[1]["result"] == "reached"
+
+
+def test_an_object_above_the_arms_top_down_reach_fails_too_high_at_once(tmp_path):
+    """A 3 cm tall box on a 0.45 m table, 0.28 m ahead: its grasp point plans, but no pre-grasp
+    above it is within the arm's top-down reach from anywhere, so no base move or re-search can
+    help: ``too_high`` (the mission's "ungraspable"), without moving the arm towards it."""
+    from fetchd.testing.grasp_scenes import Cuboid
+
+    rig = make_rig(tmp_path, max_repositions=3)
+    rig.objects = (Cuboid(0.28, 0.0, 0.45, 0.10, 0.04, 0.03, 0.0), Cuboid(0.55, 0.0, 0.0, 0.6, 1.0, 0.45))
+    rig.manip.grasp("banana")
+    rig.run(60, until=rig.results)
+    (result,) = rig.results()
+    assert result["result"] == "failed" and result["cause"] == "too_high", result["reason"]
+    assert "pre-grasp" in result["reason"]
+    assert [a["result"] for a in result["attempts"]] == ["too_high"]

@@ -46,11 +46,11 @@ def test_random_homes_meet_the_brief(seed):
 
 def test_a_class_added_later_leaves_every_earlier_draw_of_a_seed_unchanged():
     """Seed 5 with tags 0 and 3 (pinned values, re-pinned when dividing walls were kept clear of
-    doorways): the later class is drawn after the people, so only the ball is new."""
+    doorways and when tables were lowered into the arm's reach): the later class is drawn after the people, so only the ball is new."""
     spec = random_home(5, (0, 3))
     assert [o.cls for o in spec.objects] == [*FIRST_CLASSES, *TARGET_CLASSES[len(FIRST_CLASSES):]]
-    pinned = [("cup_1", 12.144279, 7.437709, 0.0), ("banana_1", 3.960897, 5.236324, 0.37),
-              ("bowl_1", 7.279826, 3.295176, 0.35), ("bottle_1", 7.41384, 2.170518, 0.0)]
+    pinned = [("cup_1", 12.144279, 7.437709, 0.0), ("banana_1", 3.960897, 5.236324, 0.3),
+              ("bowl_1", 7.279826, 3.295176, 0.28), ("bottle_1", 7.41384, 2.170518, 0.0)]
     assert [(o.name, round(o.x, 6), round(o.y, 6), o.z) for o in spec.objects[:4]] == pinned
     assert [(b.name, round(b.x, 6), round(b.y, 6)) for b in spec.bins] == [("bin_tag0", 10.897477, 7.72613),
                                                                            ("bin_tag3", 11.267321, 12.232688)]
@@ -115,3 +115,19 @@ def test_no_dividing_wall_ends_inside_a_doorway(seed):
     near = [(e, d) for e in ends for d in doors if math.dist(e, d) < DOOR_KEEP_CLEAR - 1e-9]
     assert not near, f"wall ends inside doorways: {near}"
     assert doors == list(random_home(seed).doors)
+
+
+def test_every_table_leaves_the_arm_a_top_down_grasp_with_a_pre_grasp():
+    """A lying banana on the highest table: its grasp point (3.5 cm above the top) with the
+    shortest pre-grasp (3 cm) above it is within the built-in arm's top-down reach from some
+    base position; 0.45 m tables were not (the mission failed on joint limits, then re-searched)."""
+    from fetchd.description import DEFAULT
+    from fetchd.manipulation.grasping import PRE_GRASP_FALLBACKS
+    from fetchd.manipulation.ik import TopDownIK, Unreachable
+
+    ik = TopDownIK(DEFAULT.arm)
+    ik.best_radius(TABLE_MAX_HEIGHT + 0.035 + min(PRE_GRASP_FALLBACKS))
+    with pytest.raises(Unreachable):
+        ik.best_radius(0.45 + 0.035 + min(PRE_GRASP_FALLBACKS))
+    for t in (f for f in home_1().furniture if f.kind == "table"):
+        assert t.top <= TABLE_MAX_HEIGHT
