@@ -20,9 +20,13 @@ Two kinds of waiters:
 hold at its next capture time; the pacer stops stepping as soon as sim time
 reaches a hold and waits until the hold is released (after the render). So a
 frame is always rendered at the first physics step at or after its capture
-time, whatever the thread scheduling. A hold left by a dead reader is dropped
-after :data:`HOLD_WALL_TIMEOUT` seconds of wall time so it cannot wedge the
-loop.
+time, whatever the thread scheduling. A hold belongs to the thread that set
+it: one whose thread has died is dropped at once, so a dead reader cannot wedge
+the loop, while a live one — a reader still working on a frame, however long a
+loaded machine makes that — is waited for, up to :data:`HOLD_WALL_TIMEOUT`
+seconds of wall time (a safety net against a wedged reader, logged). A 5 s
+timeout for every hold let a busy reader's holds lapse under load: sim time ran
+on unseen and approaches lost their targets.
 
 **The pybullet lock.** pybullet is not thread-safe. ``lock`` (a re-entrant lock
 shared with :class:`~.engine.Simulation`) is held around every pybullet call:
@@ -43,7 +47,8 @@ from ..clock import Clock
 
 log = logging.getLogger(__name__)
 
-HOLD_WALL_TIMEOUT = 5.0
+#: a live thread's hold is dropped after this many seconds of wall time (a dead thread's at once)
+HOLD_WALL_TIMEOUT = 120.0
 _EPS = 1e-9
 
 
@@ -63,7 +68,7 @@ class SimClock(Clock):
         self.pace_realtime = pace_realtime
         self._steps = 0
         self._cond = threading.Condition(threading.Lock())
-        self._holds: list[float] = []
+        self._holds: list[tuple[float, threading.Thread]] = []     # (sim time, the thread that set it)
         self._waiting: list[float] = []     # targets of passive waiters (woken when one is due)
         self._pacer: threading.Thread | None = None
         self._wall0: float | None = None
@@ -126,28 +131,43 @@ class SimClock(Clock):
 
     # -- holds ------------------------------------------------------------------------
     def add_hold(self, t: float) -> None:
-        """Stop stepping once sim time reaches ``t`` until :meth:`release_hold` (frame capture)."""
+        """Stop stepping once sim time reaches ``t`` until :meth:`release_hold` (frame capture);
+        the hold is the calling thread's (see the module doc)."""
         with self._cond:
-            self._holds.append(t)
+            self._holds.append((t, threading.current_thread()))
 
     def release_hold(self, t: float) -> None:
         with self._cond:
-            try:
-                self._holds.remove(t)
-            except ValueError:
-                pass
+            for i, (held, _) in enumerate(self._holds):
+                if held == t:
+                    del self._holds[i]
+                    break
             self._cond.notify_all()
+
+    def holds(self) -> list[float]:
+        """The sim times held now, earliest first (diagnostics and tests)."""
+        with self._cond:
+            return sorted(t for t, _ in self._holds)
 
     def _wait_for_holds(self) -> None:
         with self._cond:
             start = None
-            while self._holds and min(self._holds) <= self.now() + _EPS and not self.closed:
+            while self._holds and not self.closed:
+                due = min(self._holds, key=lambda h: h[0])
+                if due[0] > self.now() + _EPS:
+                    return
+                if not due[1].is_alive():
+                    log.warning("sim clock: dropping a capture hold at t=%.3f: its thread %s has ended",
+                                due[0], due[1].name)
+                    self._holds.remove(due)
+                    continue
                 if start is None:
                     start = time.monotonic()
                 elif time.monotonic() - start > HOLD_WALL_TIMEOUT:
-                    log.warning("sim clock: dropping a capture hold at t=%.3f left for %.1f s",
-                                min(self._holds), HOLD_WALL_TIMEOUT)
-                    self._holds.remove(min(self._holds))
+                    log.warning("sim clock: dropping a capture hold at t=%.3f held by %s for %.0f s",
+                                due[0], due[1].name, HOLD_WALL_TIMEOUT)
+                    self._holds.remove(due)
+                    start = None
                     continue
                 self._cond.wait(timeout=0.05)
 

@@ -123,3 +123,45 @@ def test_pace_to_reader_holds_time_for_a_slow_reader(sim):
     stamps = [s for s, _ in got]
     assert stamps == pytest.approx([math.ceil(k * 0.2 * 240 - 1e-6) / 240 for k in range(8)], abs=1e-9)
     assert all(now - stamp < 0.2 + 2 * sim.clock.dt for stamp, now in got[:-1])
+
+
+def _clock():
+    from fetchd.sim_driver.sim_clock import SimClock
+    return SimClock(240.0, threading.RLock(), lambda: None)
+
+
+def test_a_hold_whose_thread_has_ended_is_dropped_at_once():
+    """A reader that died holding a capture time must not wedge the loop (for the long safety
+    net's 120 s): stepping past it goes on at once."""
+    clock = _clock()
+    reader = threading.Thread(target=clock.add_hold, args=(0.05,), name="dead-reader")
+    reader.start()
+    reader.join()
+    assert clock.holds() == [0.05]
+    clock.advance(0.1)
+    assert clock.now() >= 0.1 - 1e-9 and clock.holds() == []
+
+
+def test_a_live_readers_hold_stops_time_until_it_lets_go():
+    """However long a loaded machine keeps a live reader on its frame, sim time waits for it
+    (a flat 5 s timeout let holds lapse under load and the sim ran on unseen)."""
+    clock = _clock()
+    done, holding = threading.Event(), threading.Event()
+
+    def reader():
+        clock.add_hold(0.05)
+        holding.set()
+        done.wait()
+        clock.release_hold(0.05)
+
+    r = threading.Thread(target=reader, name="busy-reader")
+    r.start()
+    holding.wait()
+    pacer = threading.Thread(target=clock.advance, args=(0.1,))
+    pacer.start()
+    pacer.join(timeout=0.5)
+    assert pacer.is_alive() and clock.now() == pytest.approx(12 / 240)   # stopped at the hold
+    done.set()
+    r.join()
+    pacer.join(timeout=10.0)
+    assert not pacer.is_alive() and clock.now() >= 0.1 - 1e-9
