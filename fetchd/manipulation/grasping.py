@@ -18,6 +18,7 @@ import logging
 import math
 
 from ..drivers.types import RGBDFrame
+from ..navigation.reactive import forward_clearance
 from .ik import Unreachable
 from .job import ManipJob
 from .looking import SWEEP_TILTS, detection_point, gripper_box, look_tilt, world_to_base
@@ -25,6 +26,7 @@ from .motion import ArmMove, Progress
 from .outcome import Cause, Result, cause_of
 from .plan import GraspRejected, RejectCause, plan_grasp
 from .poses import PoseError, named_pose, pose_height
+from .unfold import unfold_path
 from .verify import Verdict, Vote, aperture_signal, between_fingers_signal, decide, moved_signal
 
 log = logging.getLogger(__name__)
@@ -129,6 +131,8 @@ class GraspPhases:
             return False      # no base move helps; the plan will say why
         if abs(hint.rotate) <= SETTLE_TURN and abs(hint.creep) <= SETTLE_CREEP:
             return False
+        if job.blocked_ahead and hint.creep > 0 and abs(hint.rotate) <= SETTLE_TURN:
+            return False      # forward is blocked (the table's edge): plan from here
         self._reposition(job, None, None, "settling into the arm's workspace", point=point, note=hint.reason)
         return True
 
@@ -162,7 +166,9 @@ class GraspPhases:
         self.holding = None
         self.enter(job, "pre_grasp", f"{plan.kind} grasp at ({cand.x:.3f}, {cand.y:.3f}, {plan.z:.3f}) yaw "
                    f"{math.degrees(cand.yaw):.0f}°, opening {job.opened_to * 1000:.0f} mm")
-        job.move = ArmMove("pre_grasp", (pre.targets,), aperture=job.opened_to)
+        current = self.robot.drivers["arm"].joint_state().as_dict()
+        job.move = ArmMove("pre_grasp", unfold_path(self.ik, current, line[0].point, cand.yaw),
+                           aperture=job.opened_to)
 
     def _choose(self, job: ManipJob, plan):
         """The first candidate (best first) whose yaw differs from the tried ones, with its descent."""
@@ -228,6 +234,8 @@ class GraspPhases:
         theta = pose.theta + hint.rotate
         job.reposition_goal = (pose.x + hint.creep * math.cos(theta), pose.y + hint.creep * math.sin(theta), theta)
         job.reposition_turned = False
+        if abs(hint.rotate) > SETTLE_TURN:
+            job.blocked_ahead = False       # facing elsewhere: the way ahead is another corridor
         job.repositions += 1
         self.enter(job, "reposition", f"{why}: {note or hint.reason}")
 
@@ -242,9 +250,23 @@ class GraspPhases:
         else:
             job.reposition_turned = True
             ahead = (gx - pose.x) * math.cos(pose.theta) + (gy - pose.y) * math.sin(pose.theta)
-            if abs(ahead) > CREEP_DONE:
-                self.robot.drive(math.copysign(min(CREEP_SPEED, max(0.03, abs(ahead))), ahead), 0.0, dur,
-                                 source="manipulation")
+            if ahead > CREEP_DONE:
+                # forward only on a fresh frame that shows room: the object's table edge may be
+                # nearer than the arm's best radius wants (the stowed arm must not go under it)
+                nav = self.nav_settings
+                gap = -math.inf if frame is None else forward_clearance(frame, nav).distance - nav.robot_radius
+                if frame is not None and gap < nav.closing_gap:
+                    job.blocked_ahead = True
+                    self.robot.stop_base()
+                    job.tilt, job.pan, job.centring_steps = None, 0.0, 0
+                    self.enter(job, "look", f"repositioned as near as the obstacle {gap:.2f} m ahead allows")
+                    return
+                if frame is None:
+                    self.robot.stop_base()      # no fresh view of the way ahead: hold
+                else:
+                    self.robot.drive(min(CREEP_SPEED, max(0.03, ahead)), 0.0, dur, source="manipulation")
+            elif ahead < -CREEP_DONE:
+                self.robot.drive(-min(CREEP_SPEED, max(0.03, -ahead)), 0.0, dur, source="manipulation")
             else:
                 self.robot.stop_base()
                 job.tilt, job.pan, job.centring_steps = None, 0.0, 0

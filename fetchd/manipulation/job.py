@@ -62,6 +62,7 @@ class ManipJob:
     opened_to: float | None = None
     reposition_goal: tuple[float, float, float] | None = None   # x, y, theta in odometry
     reposition_turned: bool = False
+    blocked_ahead: bool = False          # a forward base move stopped at the closing gap (a table edge)
     # -- verify
     signals: list = field(default_factory=list)
     finger_looks: int = 0

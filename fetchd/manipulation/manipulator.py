@@ -34,6 +34,8 @@ from ..description import DEFAULT, RobotDescription
 from ..drivers.types import RGBDFrame
 from ..errors import CommandRejected, FetchdError
 from ..events import EventBus
+from ..navigation.params import section as nav_section
+from ..navigation.params import with_clearance
 from ..perception.frame_pump import FramePump
 from ..settings import section
 from ..targets import Target, TargetError
@@ -68,6 +70,8 @@ class Manipulator(GraspPhases, PlacePhases):
         self.clock = robot.clock
         self.description = description
         self.ik = TopDownIK(description.arm)
+        #: the reactive corridor and closing gap a grasp's base moves keep, as the approach does
+        self.nav_settings = nav_section(with_clearance(config, description))
         self.runner = MoveRunner(robot, self.cfg)
         self.picture_dir = Path(picture_dir)
         self.last_result: dict | None = None

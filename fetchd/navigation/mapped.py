@@ -52,6 +52,9 @@ FALLBACK_TRIES = 3
 #: the final creep fails when it gains less than this (m) in this long (s)
 CREEP_PROGRESS = 0.02
 CREEP_TIMEOUT = 15.0
+#: a creep stopped by navigation.closing_gap counts as reached within the standoff plus this (m):
+#: the arm reaches a table-top object that far out, and the grasp moves the base no nearer
+CLOSING_REACH = 0.12
 #: reactive stops a goto or home takes (each one replans) before it fails as blocked
 MAX_TRAVEL_STOPS = 8
 #: times an approach that lost sight of its target restarts from perception's estimate
@@ -451,8 +454,15 @@ class MappedBehaviours:
         elif now - job.creep_since > CREEP_TIMEOUT:
             return failed(Cause.UNREACHABLE, f"cannot get closer than {distance:.2f} m to the "
                                              f"target (standoff {target_standoff:g} m)")
-        if clearance < min(self.cfg.reactive_stop_dist, distance - standoff):
-            return stop("stop", f"obstacle {clearance:.2f} m ahead while closing in")
+        gap = clearance - self.cfg.robot_radius
+        if gap < self.cfg.closing_gap:
+            # the target stands on or behind something (its table's edge): this is as near as the
+            # base goes with room for the arm to unfold; near enough for the arm, it is reached
+            if distance <= target_standoff + CLOSING_REACH:
+                return stop("reached", f"target {distance:.2f} m away by its estimate: as near as the "
+                                       f"obstacle {gap:.2f} m beyond the clearance radius allows")
+            return stop("stop", f"obstacle {gap:.2f} m beyond the clearance radius while closing in, "
+                                f"{distance:.2f} m from the target")
         angular = max(-0.5, min(0.5, self.cfg.heading_gain * bearing))
         linear = CREEP_SPEED if abs(bearing) < 0.3 else 0.0
         return Command("drive", linear, angular, self.cfg.command_duration,
