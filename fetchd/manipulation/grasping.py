@@ -21,7 +21,7 @@ from ..drivers.types import RGBDFrame
 from ..navigation.reactive import forward_clearance
 from .ik import Unreachable
 from .job import ManipJob
-from .looking import SWEEP_TILTS, detection_point, gripper_box, look_tilt, world_to_base
+from .looking import SWEEP_TILTS, detection_point, gripper_box, head_pan_towards, look_tilt, world_to_base
 from .motion import ArmMove, Progress
 from .outcome import Cause, Result, cause_of
 from .plan import GraspRejected, RejectCause, plan_grasp
@@ -338,7 +338,9 @@ class GraspPhases:
         job.signals = [moved_signal(job.plan_frame.depth, frame.depth, job.plan_box)]
         joints, _ = self.readings()
         carry_point = pose_height(self.description, joints.as_dict())
-        self._aim(job, look_tilt(self.description, (carry_point[0], carry_point[1], carry_point[2] - 0.04)), 0.0)
+        # pan to the hand: the carry pose is beside the body, out of a straight-ahead view
+        pan = head_pan_towards(self.description, carry_point)
+        self._aim(job, look_tilt(self.description, (carry_point[0], carry_point[1], carry_point[2] - 0.04), pan), pan)
         job.finger_looks = 0
         self.enter(job, "verify_fingers", job.signals[0].detail)
 

@@ -24,6 +24,15 @@ from ..perception.geometry import box_point, invert_transform, project, transfor
 SWEEP_TILTS = (-0.6, -0.9, -0.35, -1.15)
 
 
+def head_pan_towards(description: RobotDescription, point: Sequence[float]) -> float:
+    """The pan (within the head's limits) that turns the camera towards ``point`` (base frame):
+    the bearing from the pan axis."""
+    head = description.head
+    ox, oy = head.pan.origin[0], head.pan.origin[1]
+    pan = math.atan2(float(point[1]) - oy, float(point[0]) - ox)
+    return min(max(pan, head.pan.limit.lower), head.pan.limit.upper)
+
+
 def look_tilt(description: RobotDescription, point: Sequence[float], pan: float = 0.0) -> float:
     """The tilt (within the head's limits) that puts ``point`` (base frame) on the image's middle row."""
     head = description.head

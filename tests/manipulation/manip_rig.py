@@ -45,10 +45,12 @@ class Rig:
     objects: tuple = (Cuboid(0.40, 0.0, 0.0, 0.12, 0.045, 0.05, 0.3),)
     label: str = "banana"
     tilts: list = field(default_factory=list)      # the head's tilt at each frame
+    pans: list = field(default_factory=list)       # ... and its pan
 
     def frame(self):
         head = self.robot.drivers["head"].state()
         self.tilts.append(head.tilt)
+        self.pans.append(head.pan)
         cam = camera_in_base(self.manip.description.head, head.pan, head.tilt)
         frame, labels = render(self.objects, cam, stamp=self.clock.now())
         try:

@@ -33,6 +33,9 @@ def test_a_gripper_that_closes_fully_is_a_miss_and_every_attempt_is_reported(tmp
     assert all(g >= math.radians(19.9) for g in gaps), yaws                # each re-grasp at another yaw
     assert rig.manip.holding is None
     assert result["picture"] and (tmp_path / result["picture"].split("/")[-1]).exists()
+    # the between-the-fingers look pans to the hand, beside the body on the left (at pan 0 the
+    # carried object was out of view and a held banana on a table came out "uncertain")
+    assert max(rig.pans) > math.radians(25)
 
 
 def test_estop_during_the_descent_stops_the_arm_within_two_ticks(tmp_path):
