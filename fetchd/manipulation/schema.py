@@ -40,7 +40,7 @@ FIELDS: dict[str, Field] = {
     "drop_height": Field(0.35, number(0.05, 0.8), "a drop into a tag bin opens the gripper with the object's bottom and the finger tips no lower than this above the floor (above the bin's rim)"),
     "place_clearance": Field(0.01, number(0.0, 0.1), "a place lowers the object's bottom to this far above the given surface height"),
     "pictures": Field(True, boolean, "save a picture of each grasp plan (colour crop, cloud from above, yaw and gripper band) beside the map pictures"),
-    "save_frames": Field(True, boolean, "with pictures, also save each grasp's RGB-D frame and box (.npz, about 0.3 MB at 320x240) for `fetchd grasp FILE` to plan again"),
+    "save_frames": Field(True, boolean, "with pictures, also save each grasp's RGB-D frame and box (.npz, compressed: 0.03-1 MB) for `fetchd grasp FILE` to plan again"),
     # -- the planner (GraspSettings field names)
     "box_margin": Field(0.10, number(0.0, 1.0), "the detection box grows by this fraction of its size on each side before cropping the depth"),
     "plane_threshold": Field(0.01, number(0.001, 0.1, lo_open=True), "RANSAC support-plane inlier distance"),

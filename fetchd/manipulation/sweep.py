@@ -30,9 +30,13 @@ facing the camera, rather than on the edge of a top seen from above, is
 therefore not trusted (:func:`_far_side_seen`). Nor is a yaw whose either end
 lies just behind an occluder, something nearer the camera beside it in the image
 (:func:`_end_behind`): a banana half hidden behind the robot's own arm showed a
-1.9 cm sliver of its 3.8 cm girth. What remains unsolved: an
-object wider below than at its top (a bottle's shoulders under its cap) seen
-from above hides its far shoulder under the cap's edge, which *is* trusted.
+1.9 cm sliver of its 3.8 cm girth. And with the view known, each yaw's extent
+is completed by symmetry about the object's crest (:func:`_mirror_about_crest`):
+from a camera barely above a lying banana, the far flank beyond the grazing
+line of sight is hidden even where the surface there faces up. What remains
+unsolved: an object wider below than at its top (a bottle's shoulders under its
+cap) seen from above hides its far shoulder under the cap's edge, which *is*
+trusted.
 
 Conventions (those of :mod:`.ik`): ``yaw`` is the direction of the closing
 axis (the line through the finger pads) in ``base_link``, counter-clockwise
@@ -389,9 +393,10 @@ def _mirror_about_crest(lo, hi, crest) -> tuple[np.ndarray, np.ndarray]:
     20° off the line of sight hides its far flank from a closing axis straight
     across the view (2.0 cm measured). Household objects are near-symmetric
     about their crest, so the side the camera sees, mirrored about the crest,
-    bounds the side it does not, where it reaches ``MIRROR_MIN`` past it (symmetry completion, as in Bohg et al., "Mind
-    the gap", ICRA 2011). It only ever widens an extent, so a seen side reaching
-    past the mirror is kept, and a symmetric object seen whole is unchanged.
+    bounds the side it does not where the mirror reaches ``MIRROR_MIN`` past it
+    (symmetry completion, as in Bohg et al., "Mind the gap", ICRA 2011). It only
+    ever widens an extent, so a seen side reaching past the mirror is kept, and
+    a symmetric object seen whole is unchanged.
     """
     ok = np.isfinite(crest)
     c = np.where(ok, crest, 0.0)
