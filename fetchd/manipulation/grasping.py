@@ -18,14 +18,14 @@ import logging
 import math
 
 from ..drivers.types import RGBDFrame
-from ..navigation.reactive import forward_clearance
+from ..navigation.reactive import forward_clearance, overhang
 from .ik import Unreachable
 from .job import ManipJob
 from .looking import SWEEP_TILTS, detection_point, gripper_box, head_pan_towards, look_tilt, world_to_base
 from .motion import ArmMove, Progress
 from .outcome import Cause, Result, cause_of
 from .plan import GraspRejected, RejectCause, plan_grasp
-from .poses import PoseError, named_pose, pose_height
+from .poses import PoseError, arm_top, named_pose, pose_height
 from .unfold import unfold_path
 from .verify import Verdict, Vote, aperture_signal, between_fingers_signal, decide, moved_signal
 
@@ -44,6 +44,12 @@ SWEEP_DWELL = 1.2
 #: base motion of a reposition: turn and creep speeds, and when it has arrived
 TURN_RATE, CREEP_SPEED = 0.4, 0.08
 TURN_DONE, CREEP_DONE = math.radians(2.0), 0.01
+#: depth over the body higher than this (m), and than the arm's highest joint or finger tip plus
+#: ARM_TOP_MARGIN, is not the arm
+STOWED_TOP = 0.29
+ARM_TOP_MARGIN = 0.02
+#: backing out from under a table top goes this much (m) past the closing gap
+BACK_OUT_EXTRA = 0.02
 #: before planning, the base moves if the object is further than this from the arm's best workspace
 SETTLE_TURN, SETTLE_CREEP = math.radians(10.0), 0.05
 
@@ -116,10 +122,31 @@ class GraspPhases:
                 job.centring_steps += 1
                 self._aim(job, look_tilt(self.description, point, job.pan))
                 return
+            if job.repositions < self.cfg.max_repositions and self._back_out_from_under(job, frame):
+                return
             if point is not None and job.repositions < self.cfg.max_repositions and self._settle_base(job, point):
                 return
         self.enter(job, "plan", f"{job.target} centred ({offset:+.2f} of the image height off the middle)")
         self._phase_plan(job, frame, detections, now)
+
+    def _back_out_from_under(self, job: ManipJob, frame: RGBDFrame) -> bool:
+        """Back the base out when the object's table top hangs over the front of the body (the
+        approach went under it): the arm would unfold into it. True if a move began."""
+        nav = self.nav_settings
+        joints, _ = self.readings()
+        edge = overhang(frame, nav, max(STOWED_TOP, arm_top(self.description, joints.as_dict()) + ARM_TOP_MARGIN))
+        want = nav.robot_radius + nav.closing_gap
+        if edge >= want:
+            return False
+        back = want - edge + BACK_OUT_EXTRA
+        pose = self.robot.pose
+        job.reposition_goal = (pose.x - back * math.cos(pose.theta), pose.y - back * math.sin(pose.theta),
+                               pose.theta)
+        job.reposition_turned = True
+        job.repositions += 1
+        self.enter(job, "reposition", f"something {edge:.2f} m ahead hangs over the body above the stowed "
+                   f"arm (the table top): backing {back:.2f} m out from under it")
+        return True
 
     def _settle_base(self, job: ManipJob, point) -> bool:
         """Move the base first if the object is far from the arm's best workspace (straight ahead

@@ -27,6 +27,7 @@ from typing import Mapping
 import numpy as np
 
 from ..description import RobotDescription, grasp_pose
+from ..description.kinematics import arm_link_poses, gripper_pose
 from .ik import TopDownIK, Unreachable
 
 POSE_NAMES = ("stow", "carry", "handover")
@@ -116,3 +117,14 @@ def pose_height(description: RobotDescription, targets: Mapping[str, float]) -> 
     """The grasp point (x, y, z) in the base frame for ``targets`` (for status and tests)."""
     t = grasp_pose(description.arm, dict(targets))
     return (float(t[0, 3]), float(t[1, 3]), float(t[2, 3]))
+
+
+def arm_top(description: RobotDescription, targets: Mapping[str, float]) -> float:
+    """The highest point of the arm at ``targets`` (its joints and finger tips), m above the floor:
+    what depth above the body may be the arm itself."""
+    arm = description.arm
+    q = dict(targets)
+    g = gripper_pose(arm, q)
+    grip = arm.gripper
+    tips = g[:3, 3] + g[:3, 0] * (grip.palm_length + grip.finger_offset + grip.finger_length)
+    return float(max(max(t[2, 3] for t in arm_link_poses(arm, q).values()), g[2, 3], tips[2]))

@@ -53,8 +53,9 @@ FALLBACK_TRIES = 3
 CREEP_PROGRESS = 0.02
 CREEP_TIMEOUT = 15.0
 #: a creep stopped by navigation.closing_gap counts as reached within the standoff plus this (m):
-#: the arm reaches a table-top object that far out, and the grasp moves the base no nearer
-CLOSING_REACH = 0.12
+#: the grasp then decides (it turns the base, or says out of reach) rather than the mission
+#: falling back to vision mode, whose approach has no closing gap
+CLOSING_REACH = 0.18
 #: reactive stops a goto or home takes (each one replans) before it fails as blocked
 MAX_TRAVEL_STOPS = 8
 #: times an approach that lost sight of its target restarts from perception's estimate

@@ -56,3 +56,28 @@ def forward_clearance(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[floa
         return Clearance(math.inf, False, 0)
     dist = float(base[0][ahead].min())
     return Clearance(dist, dist < cfg.reactive_stop_dist, int(ahead.sum()))
+
+
+def overhang(frame: RGBDFrame, cfg: Mapping, above: float, stride: int = 4) -> float:
+    """How near (m, forward from the base origin) something hangs over the front of the robot's
+    own footprint higher than ``above`` — a table top the base has gone under, up to its edge — or
+    inf when nothing does.
+
+    Why apart from :func:`forward_clearance`: the corridor ignores depth over the footprint,
+    which is the robot itself (its arm, with the head tilted down). That is only true up to the
+    stowed arm's top; above it, over the front half of the footprint, it is something the base
+    drove under, and the arm cannot unfold through it. The caller knows when the arm is
+    stowed (``above`` its top) — navigating with an object in the carry pose, it is not.
+    """
+    cfg = section(cfg)
+    intr = frame.intrinsics
+    depth = frame.depth[::stride, ::stride].astype(np.float64)
+    vv, uu = np.mgrid[0:intr.height:stride, 0:intr.width:stride].astype(np.float64)
+    keep = np.isfinite(depth) & (depth > 0.0)
+    d, uu, vv = depth[keep], uu[keep], vv[keep]
+    pts = np.stack([(uu - intr.cx) / intr.fx * d, (vv - intr.cy) / intr.fy * d, d])
+    base = frame.camera_pose[:3, :3] @ pts + frame.camera_pose[:3, 3:4]
+    half = cfg.robot_radius + cfg.reactive_corridor_margin
+    over = ((base[0] > 0.0) & (base[0] <= cfg.robot_radius) & (np.abs(base[1]) <= half)
+            & (base[2] > above) & (base[2] <= cfg.obstacle_max_z))
+    return float(base[0][over].min()) if over.any() else math.inf

@@ -121,3 +121,16 @@ def test_an_object_above_the_arms_top_down_reach_fails_too_high_at_once(tmp_path
     assert result["result"] == "failed" and result["cause"] == "too_high", result["reason"]
     assert "pre-grasp" in result["reason"]
     assert [a["result"] for a in result["attempts"]] == ["too_high"]
+
+
+def test_a_table_top_over_the_body_backs_the_base_out_before_the_arm_unfolds(tmp_path):
+    """The approach left the body 6 cm under the table the banana is on (its edge 0.14 m ahead):
+    unfolding, the arm would hit the top from below. The grasp backs the base out first."""
+    from fetchd.testing.grasp_scenes import Cuboid
+
+    rig = make_rig(tmp_path, max_repositions=1)
+    rig.objects = (Cuboid(0.30, 0.0, 0.33, 0.10, 0.04, 0.03, 0.0), Cuboid(0.44, 0.0, 0.0, 0.6, 1.0, 0.33))
+    rig.manip.grasp("banana")
+    rig.run(20, until=lambda: any(e.get("phase") == "reposition" for e in rig.events))
+    notes = [e.get("note", "") for e in rig.events if e.get("phase") == "reposition"]
+    assert notes and "backing" in notes[0] and "out from under" in notes[0]

@@ -112,3 +112,25 @@ def test_fetchctl_shows_the_cause_beside_the_reason():
                                  "unreachable): target not seen in a full turn; map /m.png")
     assert format_result({"job": "goto", "mode": "mapped", "result": "reached", "cause": None,
                           "reason": "there"}) == "goto reached (mapped mode): there"
+
+
+@pytest.mark.parametrize("edge,under", [(0.14, True), (0.30, False)])
+def test_a_table_top_over_the_front_of_the_body_is_an_overhang(edge, under):
+    """Depth over the footprint is the robot's own arm up to the stowed arm's top; a table top
+    above it, over the front of the body, is something the base went under."""
+    import math
+
+    from fetchd.navigation.reactive import forward_clearance, overhang
+    from fetchd.testing.grasp_scenes import Cuboid, look_at, render
+
+    top = 0.33
+    table = Cuboid(edge + 0.3, 0.0, 0.0, 0.6, 1.0, top)
+    frame, _ = render([table], look_at((edge + 0.15, 0.0, top)), floor=True)
+    nav = section(cfg())
+    found = overhang(frame, nav, 0.29)
+    if under:
+        assert found <= nav.robot_radius
+        assert forward_clearance(frame, nav).distance > nav.robot_radius, "the corridor alone misses it"
+    else:
+        assert found == math.inf
+    assert overhang(frame, nav, top + 0.05) == math.inf, "nothing above the table top"
