@@ -37,8 +37,10 @@ TABLE_MIN_HEIGHT = 0.28
 TABLE_MAX_HEIGHT = 0.36
 #: free floor kept around tables so the robot (0.35 m across) can drive up to them
 TABLE_CLEARANCE = 0.5
-#: objects on tables stand at most this far in from an edge (the arm reaches ~0.4 m past it)
-REACH_FROM_EDGE = 0.2
+#: objects on tables stand at most this far in from an edge: the base stops with the edge
+#: navigation.closing_gap (0.035 m) past its 0.2 m clearance radius, and the arm's top-down reach
+#: at a table's height ends about 0.42 m ahead of the base centre, less an object's half-width
+REACH_FROM_EDGE = 0.15
 
 WALL_RGBA = (0.88, 0.86, 0.82, 1.0)
 TABLE_RGBA = (0.55, 0.36, 0.2, 1.0)

@@ -46,11 +46,11 @@ def test_random_homes_meet_the_brief(seed):
 
 def test_a_class_added_later_leaves_every_earlier_draw_of_a_seed_unchanged():
     """Seed 5 with tags 0 and 3 (pinned values, re-pinned when dividing walls were kept clear of
-    doorways and when tables were lowered into the arm's reach): the later class is drawn after the people, so only the ball is new."""
+    doorways and when tables, and objects on them, were brought into the arm's reach): the later class is drawn after the people, so only the ball is new."""
     spec = random_home(5, (0, 3))
     assert [o.cls for o in spec.objects] == [*FIRST_CLASSES, *TARGET_CLASSES[len(FIRST_CLASSES):]]
-    pinned = [("cup_1", 12.144279, 7.437709, 0.0), ("banana_1", 3.960897, 5.236324, 0.3),
-              ("bowl_1", 7.279826, 3.295176, 0.28), ("bottle_1", 7.41384, 2.170518, 0.0)]
+    pinned = [("cup_1", 12.144279, 7.437709, 0.0), ("banana_1", 3.960897, 5.235545, 0.3),
+              ("bowl_1", 7.279826, 3.343922, 0.28), ("bottle_1", 7.41384, 2.170518, 0.0)]
     assert [(o.name, round(o.x, 6), round(o.y, 6), o.z) for o in spec.objects[:4]] == pinned
     assert [(b.name, round(b.x, 6), round(b.y, 6)) for b in spec.bins] == [("bin_tag0", 10.897477, 7.72613),
                                                                            ("bin_tag3", 11.267321, 12.232688)]
