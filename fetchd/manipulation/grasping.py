@@ -194,8 +194,8 @@ class GraspPhases:
         self.enter(job, "pre_grasp", f"{plan.kind} grasp at ({cand.x:.3f}, {cand.y:.3f}, {plan.z:.3f}) yaw "
                    f"{math.degrees(cand.yaw):.0f}°, opening {job.opened_to * 1000:.0f} mm")
         current = self.robot.drivers["arm"].joint_state().as_dict()
-        job.move = ArmMove("pre_grasp", unfold_path(self.ik, current, line[0].point, cand.yaw),
-                           aperture=job.opened_to)
+        job.unfold = unfold_path(self.ik, current, line[0].point, cand.yaw)
+        job.move = ArmMove("pre_grasp", job.unfold, aperture=job.opened_to)
 
     def _choose(self, job: ManipJob, plan):
         """The first candidate (best first) whose yaw differs from the tried ones, with its descent."""
@@ -426,7 +426,26 @@ class GraspPhases:
             return
         result = Result.NOT_HELD if cause in (Cause.NOT_HELD, Cause.UNCERTAIN) else Result.FAILED
         summary = "; ".join(f"attempt {a.number}: {a.result} ({a.reason})" for a in job.attempts)
-        self._finish(result, cause, summary if len(job.attempts) > 1 else reason)
+        text = summary if len(job.attempts) > 1 else reason
+        if (job.unfold or job.line) and job.ending is None:
+            # the arm is out: stow it (back the way it came) before the job ends, or the mission
+            # searches again with the arm hanging in front of the camera (and the base)
+            job.ending = (result, cause, text)
+            if job.phase == "pre_grasp" and job.move is not None:
+                # stopped on the way out: back from the last waypoint it reached, not via the pre-grasp
+                job.unfold, job.line = job.unfold[:job.move.index], ()
+            if job.line and job.close_target is not None and self._maybe_in_hand(job):
+                # what may be in the hand goes back where it came from first (then reopen, retreat)
+                self.enter(job, "put_back", f"{cause.value}: putting it back before giving up")
+                job.move = ArmMove("put_back", tuple(s.targets for s in job.line), aperture=job.close_target,
+                                   settle_gripper=True)
+                return
+            self.enter(job, "retreat", f"{cause.value}: stowing the arm before giving up")
+            job.move = self._retreat_move(job)
+            return
+        if job.ending is not None:
+            result, cause, text = job.ending      # the stow itself failed: end with the first cause
+        self._finish(result, cause, text)
 
     def _maybe_in_hand(self, job: ManipJob) -> bool:
         verdict = job.verdict
@@ -442,14 +461,24 @@ class GraspPhases:
         self._move_phase(job, now, "reopen", self._open_move)
 
     def _phase_reopen(self, job, frame, detections, now) -> None:
-        # up the descent's line first (never sweep to stow from down by the object), then stow
-        up = (job.line[0].targets,) if job.line else ()
-        self._move_phase(job, now, "retreat", lambda: ArmMove(
-            "retreat", (*up, named_pose(self.description, "stow"))))
+        self._move_phase(job, now, "retreat", lambda: self._retreat_move(job))
+
+    def _retreat_move(self, job) -> ArmMove:
+        """Up the descent's line first (never sweep to stow from down by the object), back along
+        the way out (:mod:`.unfold`: in over a table's edge before down), then stow."""
+        if job.line:      # it got out to the pre-grasp: up to it, then back along the way out
+            path = (job.line[0].targets, *reversed(job.unfold[:-1]))
+        else:             # it stopped on the way out: back from the last waypoint it reached
+            path = tuple(reversed(job.unfold))
+        return ArmMove("retreat", (*path, named_pose(self.description, "stow")))
 
     def _phase_retreat(self, job, frame, detections, now) -> None:
         progress = self.run_move(job, now)
         if progress is Progress.MOVING:
+            return
+        job.unfold = ()
+        if job.ending is not None:
+            self._finish(*job.ending)
             return
         job.plan = job.verdict = job.chosen = None
         job.line, job.close_target = (), None

@@ -63,6 +63,8 @@ class ManipJob:
     reposition_goal: tuple[float, float, float] | None = None   # x, y, theta in odometry
     reposition_turned: bool = False
     blocked_ahead: bool = False          # a forward base move stopped at the closing gap (a table edge)
+    unfold: tuple = ()                   # the waypoints out to the pre-grasp (retreats go back along them)
+    ending: tuple | None = None          # (result, cause, reason) to finish with once the arm is stowed
     # -- verify
     signals: list = field(default_factory=list)
     finger_looks: int = 0

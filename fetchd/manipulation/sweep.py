@@ -74,6 +74,9 @@ WALL_COS = 0.4
 #: an extent end whose points are this share behind an occluder (:func:`~.cloud.behind_occluder`)
 #: is only a lower bound
 BEHIND_SHARE = 0.25
+#: an object with this share of its top-view cells just behind an occluder is never called too
+#: narrow: a banana 60 % hidden behind the robot's own arm showed a 1.9 cm sliver across the view
+OCCLUDED_SHARE = 0.2
 #: the object's top is this percentile of its heights (a stray pixel is not the top)
 TOP_PERCENTILE = 98.0
 #: two candidates within this distance (m) and the separation in yaw are the same grasp
@@ -435,9 +438,11 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
         view = np.asarray(view, dtype=np.float64) / (np.linalg.norm(view) or 1.0)
     else:
         xy = top_view(pts[:, :2], OBJECT_CELL)
-    cell_behind = None
+    cell_behind, occluded = None, 0.0
     if behind is not None:
         cut_points = np.asarray(behind, dtype=bool)
+        _, cell_occluded = top_view(pts[:, :2], OBJECT_CELL, cut_points.astype(np.float64))
+        occluded = float(np.nanmean(cell_occluded)) if cell_occluded.size else 0.0
         if up is not None:
             cut_points = cut_points & ~(np.asarray(up, dtype=np.float64) < WALL_COS)
         _, cell_behind = top_view(pts[:, :2], OBJECT_CELL, cut_points.astype(np.float64))
@@ -492,6 +497,10 @@ def min_width_sweep(points, neighbours, gripper: Gripper, settings: GraspSetting
     # grasp that held from one that slipped. Blind, a shallow shell could be a wide object.
     tolerance = NARROW_TOLERANCE if cell_up is not None else -settings.min_squeeze
     if narrowest < closed - tolerance:
+        if occluded >= OCCLUDED_SHARE:
+            # much of the object lies just behind something nearer: what is seen of it is a
+            # sliver, and a sliver proves nothing about its girth (look again, from elsewhere)
+            return Sweep("hidden", (), *out)
         return Sweep("too_narrow", (), *out)
     width = np.where(seen, np.maximum(width, closed + settings.min_squeeze), width)
     fits = seen & (width + settings.width_margin <= opened)

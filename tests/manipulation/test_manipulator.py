@@ -36,6 +36,10 @@ def test_a_gripper_that_closes_fully_is_a_miss_and_every_attempt_is_reported(tmp
     # the between-the-fingers look pans to the hand, beside the body on the left (at pan 0 the
     # carried object was out of view and a held banana on a table came out "uncertain")
     assert max(rig.pans) > math.radians(25)
+    # the job ends with the arm stowed (back along its way out), not where the last attempt left it
+    stow = named_pose(rig.manip.description, "stow")
+    assert all(abs(_arm_q(rig)[j] - stow[j]) < 0.05 for j in stow), _arm_q(rig)
+    assert "stowing the arm before giving up" in " ".join(e.get("note") or "" for e in rig.events)
 
 
 def test_estop_during_the_descent_stops_the_arm_within_two_ticks(tmp_path):

@@ -183,3 +183,24 @@ def test_the_simulators_banana_behind_the_stowed_arm():
     assert not isinstance(clear, GraspRejected), clear
     assert clear.kind == "pinch" and 0.030 <= clear.width <= 0.045
     assert math.hypot(clear.x - 0.35, clear.y) < 0.03
+
+
+def test_a_sliver_mostly_behind_an_occluder_is_hidden_even_where_its_ends_are_not():
+    """Seen past the robot's own arm, a banana showed a sliver with a third of it just behind the
+    arm but neither end of the extent on the cut, and the sweep called it too narrow (1.9 cm).
+    A sliver that much hidden proves nothing about its girth: hidden (look again)."""
+    from fetchd.manipulation.sweep import OCCLUDED_SHARE
+
+    rng = np.random.default_rng(5)
+    pts, up = sliver(rng, 0.3995)
+    blind = min_width_sweep(pts, np.zeros((0, 3)), GRIPPER, SETTINGS, up=up, view=(1.0, 0.0))
+    assert blind.verdict == "too_narrow"
+    # the middle of the sliver, clear of both ends, borders the occluder
+    lo, hi = np.percentile(pts[:, 0], [20, 80])
+    middle = (pts[:, 0] > lo + 0.001) & (pts[:, 0] < hi - 0.001)
+    assert middle.mean() > OCCLUDED_SHARE
+    sweep = min_width_sweep(pts, np.zeros((0, 3)), GRIPPER, SETTINGS, up=up, view=(1.0, 0.0), behind=middle)
+    assert sweep.verdict == "hidden"
+    few = middle & (rng.uniform(size=len(pts)) < 0.2)
+    assert min_width_sweep(pts, np.zeros((0, 3)), GRIPPER, SETTINGS, up=up, view=(1.0, 0.0),
+                           behind=few).verdict == "too_narrow"
