@@ -55,6 +55,10 @@ RETREAT_MIN_RISE = 0.03
 #: times the gripper opens on a release before fingers short of the open width mean still held
 RELEASE_OPENS = 2
 
+#: a drop into a bin needs its tag seen within this long (s, daemon clock)
+BIN_SIGHTING_MAX_AGE = 5.0
+
+
 class PlaceError(FetchdError):
     """A place request with a point the arm cannot use."""
 
@@ -102,6 +106,12 @@ class PlacePhases:
         best = self.perception.best(str(tgt))
         if best is None:
             raise PlaceError(f"place: {tgt} has not been seen (approach it first)")
+        age = self.clock.now() - float(best.last_stamp)
+        if age > BIN_SIGHTING_MAX_AGE:
+            # a drop goes where the tag is now, not where an old sighting and a pose that may have
+            # drifted since put it (a warped map once "delivered" a banana 2.6 m from the bin)
+            raise PlaceError(f"place: {tgt} was last seen {age:.1f} s ago; a drop needs it in view "
+                             f"(within {BIN_SIGHTING_MAX_AGE:g} s): approach it again")
         x, y, _ = world_to_base(self.robot.pose, best.position)
         r = math.hypot(x, y)
         if r < 1e-6:

@@ -26,18 +26,21 @@ WEDGED = 0.0534          # where the fingers stopped in the failing bin run, m
 
 
 class TagPerception:
-    """A perception that has seen tag 0 at ``position`` (world frame = base frame at the origin)."""
+    """A perception that sees tag 0 at ``position`` (world frame = base frame at the origin), now on
+    ``clock`` (or ``age`` seconds ago)."""
 
-    def __init__(self, position) -> None:
-        self.position = position
+    def __init__(self, position, clock, age: float = 0.0) -> None:
+        self.position, self.clock, self.age = position, clock, age
 
     def best(self, key: str):
-        return SimpleNamespace(position=self.position) if key == "tag:0" else None
+        if key != "tag:0":
+            return None
+        return SimpleNamespace(position=self.position, last_stamp=self.clock.now() - self.age)
 
 
 def _holding(tmp_path, tag=(0.25, 0.0, 0.15)):
     rig = make_rig(tmp_path)
-    rig.manip.perception = TagPerception(tag)
+    rig.manip.perception = TagPerception(tag, rig.clock)
     rig.manip.holding = dict(HELD)
     for _ in range(50):                        # the fingers closed on it
         rig.robot.set_gripper(HELD["close_target"], 0.1, source="test")
@@ -107,6 +110,18 @@ def test_a_bin_too_far_for_a_drop_above_its_rim_is_refused_with_the_reason(tmp_p
     with pytest.raises(PlaceError, match="drop_height = 0.35 m, above its rim.*move the base nearer"):
         rig.manip.place(target="tag:0")
     assert rig.manip.holding is not None
+
+
+def test_a_bin_not_seen_lately_is_refused_and_nothing_moves(tmp_path):
+    """The tag last seen 12 s ago: the map may have drifted since (a warped map once dropped a
+    banana 2.6 m from the bin and called it delivered). The drop needs the tag in view."""
+    rig = _holding(tmp_path)
+    rig.manip.perception = TagPerception((0.25, 0.0, 0.15), rig.clock, age=12.0)
+    before = rig.robot.drivers["arm"].joint_state().as_dict()
+    with pytest.raises(PlaceError, match=r"tag:0 was last seen 12.0 s ago; a drop needs it in view"):
+        rig.manip.place(target="tag:0")
+    assert rig.manip.holding is not None
+    assert rig.robot.drivers["arm"].joint_state().as_dict() == before
 
 
 def test_a_drop_into_the_bin_opens_and_retreats(tmp_path):
