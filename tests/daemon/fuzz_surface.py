@@ -37,9 +37,11 @@ STANDARD_CODES = frozenset({rpc.PARSE_ERROR, rpc.INVALID_REQUEST, rpc.METHOD_NOT
 #: codes that mean "the request itself was wrong": never the answer to a valid request
 PROTOCOL_CODES = frozenset({rpc.PARSE_ERROR, rpc.INVALID_REQUEST, rpc.METHOD_NOT_FOUND,
                             rpc.INVALID_PARAMS})
-#: methods whose success may legitimately move something
+#: methods whose success may legitimately move something (a mission job started by ``fetch``,
+#: ``command`` or ``listen``, or resumed, drives and grasps on its own)
 MOTION_METHODS = frozenset({"drive", "head", "arm", "gripper", "goto", "explore", "approach",
-                            "home", "pick", "grasp", "place", "release", "arm_pose"})
+                            "home", "pick", "grasp", "place", "release", "arm_pose",
+                            "fetch", "command", "listen", "resume"})
 
 AUTO, NOTIFY, ABSENT = "<auto id>", "<no id>", "<absent>"
 AUTO_INT = 7_346_000_000_000
