@@ -449,8 +449,7 @@ class Runner:
                 status = self._calls(["status"])[0]
             fault = not isinstance(status, dict) or status["fault"] is not None
             reset = fault or status["estop"]["latched"]
-            # stop, and cancel any mission job an example started (it would start motion again)
-            status = self._calls(["stop", "cancel", "unsubscribe"] + ["reset_estop"] * reset + ["status"])[-1]
+            status = self._calls(["stop", "unsubscribe"] + ["reset_estop"] * reset + ["status"])[-1]
             if not isinstance(status, dict):
                 continue
             if not still or fault or attempt:
