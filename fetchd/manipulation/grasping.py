@@ -281,15 +281,14 @@ class GraspPhases:
                 # forward only on a fresh frame that shows room: the object's table edge may be
                 # nearer than the arm's best radius wants (the stowed arm must not go under it)
                 nav = self.nav_settings
-                gap = -math.inf if frame is None else forward_clearance(frame, nav).distance - nav.robot_radius
-                if frame is not None and gap < nav.closing_gap:
+                if frame is None:
+                    self.robot.stop_base()      # no fresh view of the way ahead: hold
+                elif (gap := forward_clearance(frame, nav).distance - nav.robot_radius) < nav.closing_gap:
                     job.blocked_ahead = True
                     self.robot.stop_base()
                     job.tilt, job.pan, job.centring_steps = None, 0.0, 0
                     self.enter(job, "look", f"repositioned as near as the obstacle {gap:.2f} m ahead allows")
                     return
-                if frame is None:
-                    self.robot.stop_base()      # no fresh view of the way ahead: hold
                 else:
                     self.robot.drive(min(CREEP_SPEED, max(0.03, ahead)), 0.0, dur, source="manipulation")
             elif ahead < -CREEP_DONE:
