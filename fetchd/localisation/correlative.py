@@ -59,6 +59,22 @@ def _exhaustive(raster, wp, base, reach):
     return best_key, best
 
 
+def _landscape(raster, wp, base, reach):
+    """Every lattice pose scored on ``raster`` (flat): the summed scores, (headings, columns, rows)."""
+    side = 2 * reach + 1
+    out = np.empty((base.shape[0], side, side), np.float64)
+    for a in range(base.shape[0]):
+        base_a = base[a]
+        for i in range(-reach, reach + 1):
+            for j in range(-reach, reach + 1):
+                shift = j * wp + i
+                s = 0.0
+                for p in range(base_a.shape[0]):
+                    s += raster[base_a[p] + shift]
+                out[a, i + reach, j + reach] = s
+    return out
+
+
 def _branch_and_bound(bounds, wp, base, reach, top):
     """The best lattice pose by depth-first branch and bound over ``bounds`` (levels, S) flat;
     ``(best lattice index, its summed score, nodes scored)``."""
@@ -160,11 +176,13 @@ def _compiled():
                 import numba
                 try:
                     kernels = (numba.njit(cache=True, nogil=True)(_exhaustive),
-                               numba.njit(cache=True, nogil=True)(_branch_and_bound))
+                               numba.njit(cache=True, nogil=True)(_branch_and_bound),
+                               numba.njit(cache=True, nogil=True)(_landscape))
                 except RuntimeError as e:        # "cannot cache function ...: no locator available"
                     log.warning("scan matching compiled without numba's cache (%s); set NUMBA_CACHE_DIR "
                                 "to a writable directory to keep it between runs", e)
-                    kernels = (numba.njit(nogil=True)(_exhaustive), numba.njit(nogil=True)(_branch_and_bound))
+                    kernels = (numba.njit(nogil=True)(_exhaustive), numba.njit(nogil=True)(_branch_and_bound),
+                               numba.njit(nogil=True)(_landscape))
                 _kernels = kernels
     return _kernels
 
@@ -201,6 +219,14 @@ def branch_and_bound(bounds: np.ndarray, wp: int, base: np.ndarray, reach: int) 
     return int(key), float(total) / base.shape[1], int(scored)
 
 
+def landscape(bounds: np.ndarray, wp: int, base: np.ndarray, reach: int) -> np.ndarray:
+    """The mean score of every lattice pose on ``bounds[0]``, shaped (headings, column offsets, row
+    offsets), offset index ``k`` meaning offset ``k - reach``: the whole score surface, for how
+    ambiguous the best is (the exhaustive search's work, without its running maximum)."""
+    _check(bounds, wp, base, reach)
+    return _compiled()[2](bounds[0], int(wp), base, int(reach)) / base.shape[1]
+
+
 def unravel(key: int, reach: int) -> tuple[int, int, int]:
     """A lattice index as ``(heading index, column offset, row offset)``, offsets in [-reach, reach]."""
     side = 2 * reach + 1
@@ -217,7 +243,8 @@ def warm_up() -> float:
     bounds[1] = 1.0                      # a valid (if loose) bound for every node
     base = np.full((1, 1), 12, np.int64)
     if exhaustive(bounds, 5, base, 1)[0] != lattice_index(0, 0, 0, 1) or \
-            branch_and_bound(bounds, 5, base, 1)[0] != lattice_index(0, 0, 0, 1):
+            branch_and_bound(bounds, 5, base, 1)[0] != lattice_index(0, 0, 0, 1) or \
+            landscape(bounds, 5, base, 1)[0, 1, 1] != 1.0:
         raise RuntimeError("scan matching warm-up found the wrong pose")
     return time.perf_counter() - t0
 

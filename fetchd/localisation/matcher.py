@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from typing import Any
 
 import numpy as np
@@ -55,6 +56,12 @@ class MatchConfig:
     inlier_distance: float
     min_inlier_fraction: float
     min_constraint: float
+    #: lattice poses scoring within this of the best, outside its own peak, are places the scan fits
+    #: as well: their spread about the match is its :attr:`ScanMatch.ambiguity` (0: not computed)
+    ambiguity_margin: float = 0.0
+    #: lattice steps (cells, headings) each way around the best that are its own peak, whose width the
+    #: refinement's information already covers
+    ambiguity_peak: int = 2
 
     def __post_init__(self) -> None:
         if self.search_xy < 0 or self.search_theta < 0:
@@ -72,7 +79,8 @@ class MatchConfig:
             return cfg
         loc = settings.section({} if cfg is None else cfg, "localisation")
         return cls(loc.search_xy, math.radians(loc.search_theta_deg), loc.search_levels, loc.min_points,
-                   loc.min_score, loc.inlier_distance, loc.min_inlier_fraction, loc.min_constraint)
+                   loc.min_score, loc.inlier_distance, loc.min_inlier_fraction, loc.min_constraint,
+                   loc.ambiguity_margin, loc.ambiguity_peak)
 
     @classmethod
     def loop(cls, cfg: Any) -> "MatchConfig":
@@ -102,6 +110,9 @@ class ScanMatch:
     #: constrains, and ``covariance`` is huge along the others (a wall fixes nothing along itself),
     #: so a pose graph may still use it as a partial constraint
     partial: bool = False
+    #: the spread (3, 3, about ``pose``) of the other lattice poses that score nearly as well: zero when
+    #: the scan fits in one place only; a pose graph adds it to ``covariance``
+    ambiguity: np.ndarray = dataclass_field(default_factory=lambda: np.zeros((3, 3)))
 
 
 def match_scan(field: LikelihoodField, points_local: np.ndarray, prior: Pose2D, cfg: Any) -> ScanMatch:
@@ -113,13 +124,14 @@ def match_scan(field: LikelihoodField, points_local: np.ndarray, prior: Pose2D, 
     if len(pts) < mc.min_points:
         return ScanMatch(prior, 0.0, 0.0, False, np.eye(3) * UNKNOWN_VARIANCE,
                          f"too few points: {len(pts)} < min_points {mc.min_points}")
-    searched, angle_step = _search(field, pts, prior, mc)
+    searched, angle_step, lattice = _search(field, pts, prior, mc)
     pose = _refine(field, pts, searched, mc)
     world = transform_points(pose, pts)
     nearest, _, _ = field.closest(world)
     score = float(field.likelihood_at(world).mean())
     inliers = float(np.mean(np.hypot(*(world - nearest).T) < mc.inlier_distance))
     cov, weakest, direction = _information(field, pts, pose, mc)
+    spread = _ambiguity(lattice, prior, pose, field.resolution, mc) if mc.ambiguity_margin > 0 else np.zeros((3, 3))
     reason = ""
     if score < mc.min_score:
         reason = f"weak: score {score:.2f} < min_score {mc.min_score}"
@@ -128,15 +140,15 @@ def match_scan(field: LikelihoodField, points_local: np.ndarray, prior: Pose2D, 
     elif weakest < mc.min_constraint:
         reason = (f"degenerate: information {weakest:.3f} per inlier < min_constraint {mc.min_constraint} "
                   f"along (x {direction[0]:+.2f}, y {direction[1]:+.2f}, theta {direction[2]:+.2f})")
-        return ScanMatch(pose, score, inliers, False, cov, reason, partial=True)
+        return ScanMatch(pose, score, inliers, False, cov, reason, partial=True, ambiguity=spread)
     elif _at_edge(pose, prior, mc, field.resolution, angle_step):
         reason = "at the edge of the search window (the best pose may lie outside it)"
-    return ScanMatch(pose, score, inliers, not reason, cov, reason)
+    return ScanMatch(pose, score, inliers, not reason, cov, reason, ambiguity=spread)
 
 
 # -- the correlative search ---------------------------------------------------------------
-def _search(field: LikelihoodField, pts: np.ndarray, prior: Pose2D, mc: MatchConfig) -> tuple[Pose2D, float]:
-    """The best lattice pose and the angular step (rad).
+def _search(field: LikelihoodField, pts: np.ndarray, prior: Pose2D, mc: MatchConfig) -> tuple[Pose2D, float, tuple]:
+    """The best lattice pose, the angular step (rad), and the lattice (:func:`_lattice`).
 
     The lattice: heading ``prior.theta + a·dθ`` for ``|a·dθ| <= search_theta``, position
     ``prior + (i, j)·resolution`` for ``|i|, |j|·resolution <= search_xy``, each scored by the mean
@@ -144,12 +156,46 @@ def _search(field: LikelihoodField, pts: np.ndarray, prior: Pose2D, mc: MatchCon
     point by one cell. One level: every pose is scored (the exhaustive search, the reference);
     more: branch and bound over that many levels (:mod:`.correlative`), which finds the same pose.
     """
-    _, dth, reach, base, bounds, wp = _lattice(field, pts, prior, mc)
+    lattice = _lattice(field, pts, prior, mc)
+    _, dth, reach, base, bounds, wp = lattice
     if mc.levels == 1:
         key, _, _ = correlative.exhaustive(bounds, wp, base, reach)
     else:
         key, _, _ = correlative.branch_and_bound(bounds, wp, base, reach)
-    return _lattice_pose(key, prior, field.resolution, dth, reach, base.shape[0]), dth
+    return _lattice_pose(key, prior, field.resolution, dth, reach, base.shape[0]), dth, lattice
+
+
+def _ambiguity(lattice, prior: Pose2D, pose: Pose2D, res: float, mc: MatchConfig) -> np.ndarray:
+    """The spread (3, 3) about ``pose`` of the lattice poses that score within ``ambiguity_margin`` of
+    the lattice's best, leaving out the best's own peak (``ambiguity_peak`` steps each way), each
+    weighted by how far above that line it scores.
+
+    This is the correlative matcher's own covariance estimate (Olson, "Real-time correlative scan
+    matching", ICRA 2009; Karto's ComputePositionalCovariance), restricted to what the refinement's
+    information cannot see: a second place, or a ridge running out of the peak, where the scan fits
+    as well. Replayed against submaps at their true poses, one keyframe match in ten was 4 cm to
+    0.35 m or up to 7° off while its information claimed millimetres, and the pose 7° away scored
+    within 0.01-0.03 of the true one; a graph that believes such a match walks away from odometry
+    that was right.
+    """
+    max_a, dth, reach, base, bounds, wp = lattice
+    scores = correlative.landscape(bounds, wp, base, reach)
+    floor = float(scores.max()) - mc.ambiguity_margin
+    near = scores >= floor
+    ba, bi, bj = np.unravel_index(int(np.argmax(scores)), scores.shape)
+    r = mc.ambiguity_peak
+    near[max(ba - r, 0):ba + r + 1, max(bi - r, 0):bi + r + 1, max(bj - r, 0):bj + r + 1] = False
+    ka, ki, kj = np.nonzero(near)
+    if len(ka) == 0:
+        return np.zeros((3, 3))
+    w = scores[ka, ki, kj] - floor + 1e-9
+    d = np.column_stack([prior.x + (ki - reach) * res - pose.x, prior.y + (kj - reach) * res - pose.y,
+                         np.angle(np.exp(1j * (prior.theta + (ka - max_a) * dth - pose.theta)))])
+    # the second moment over all the near-best poses, the best's own peak counted as one pose at no
+    # offset with its weight (the margin): a lone pose just inside the margin counts a little, a ridge
+    # of many a lot
+    share = w.sum() / (w.sum() + mc.ambiguity_margin)
+    return share * ((d * w[:, None]).T @ d / w.sum())
 
 
 def _lattice(field: LikelihoodField, pts: np.ndarray, prior: Pose2D, mc: MatchConfig):

@@ -36,6 +36,17 @@ FIELDS: dict[str, Field] = {
     "min_inlier_fraction": Field(0.55, number(0.0, 1.0), "... and at least this fraction of inliers"),
     "min_constraint": Field(0.03, number(0.0, 10.0), "degeneracy guard: the smallest eigenvalue of the match's information per inlier "
                             "(heading scaled by the scan's range) must reach this; a single straight wall or a corridor gives ~0"),
+    "ambiguity_margin": Field(0.02, number(0.0, 1.0), "lattice poses away from the best's own peak that score within this of it are "
+                              "places the scan fits as well (a slide along a wall, repeated structure): their spread is "
+                              "added to the match's covariance, so such a match weighs little against odometry (0: off)"),
+    "ambiguity_peak": Field(2, integer(0, 20), "lattice steps (cells, headings) each way around the best that are its own peak, "
+                            "left out of the ambiguity (the refinement's information covers the peak's width)"),
+    "calibrate_odometry": Field(True, boolean, "learn odometry's systematic error (distance scale, turn scale, heading drift per metre) "
+                                "from unambiguous matches and correct each prediction by it; needs ambiguity_margin > 0"),
+    "calibration_forgetting": Field(0.995, number(0.5, 1.0), "each keyframe step's weight in the calibration decays by this factor per "
+                                    "later step (a bias can change: a load, another floor)"),
+    "calibration_prior_steps": Field(8.0, number(0.1, 1e6), "the calibration starts at 'odometry is right', worth this many typical "
+                                     "keyframe steps (0.25 m, 15 degrees) of evidence"),
     "match_gate": Field(4.0, number(0.5, 1000.0), "a match is used only within this many standard deviations of the odometry "
                         "prediction (odometry edge noise plus the match floors below): no jumps while turning in place"),
     "match_sigma_xy": Field(0.02, number(0.0, 5.0), "floor added to a match's position standard deviation in the pose graph, m"),

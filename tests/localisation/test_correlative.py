@@ -62,10 +62,10 @@ def test_the_matcher_search_finds_the_same_pose_at_every_depth_and_scores_fewer_
     pts = scan(segs, truth, 70.0, 160, rng=rng)
     prior = Pose2D(1.75, 0.85, 0.42)
     cfg = MatchConfig.of({})
-    want, dth = _search(field, pts, prior, dataclasses.replace(cfg, levels=1))
+    want, dth, _ = _search(field, pts, prior, dataclasses.replace(cfg, levels=1))
     assert math.hypot(want.x - truth.x, want.y - truth.y) < 0.06 and abs(want.theta - truth.theta) < 2 * dth
     for levels in (2, 3, 5, 8):
-        got, _ = _search(field, pts, prior, dataclasses.replace(cfg, levels=levels))
+        got, _, _ = _search(field, pts, prior, dataclasses.replace(cfg, levels=levels))
         assert got == want, levels
     _, _, reach, base, bounds, wp = _lattice(field, pts, prior, cfg)
     _, _, every = correlative.exhaustive(bounds, wp, base, reach)
