@@ -15,7 +15,11 @@ ratios within one run are the figures to read.
 Figures per keyframe: wall and CPU (this process) milliseconds, p50 and p95
 (goal: under 15 ms on this machine), and the absolute trajectory error against
 truth (RMSE, m) of the corrected pose online, of the keyframes after the last
-optimisation, and of odometry alone (goal: corrected under 0.10 m). Then the
+optimisation, and of odometry alone (goal: corrected under 0.10 m); then the
+same drives with exact odometry, where any error is the localiser's own (a
+match it believed over odometry that was right); then both again with the
+match ambiguity and the odometry calibration off (the localiser before them,
+a second peer). Then the
 search alone, both kernels on the same lattices (keyframe and loop closure
 windows): milliseconds, nodes or poses scored, and whether they agree.
 
@@ -45,6 +49,8 @@ PEERS = {
     "fetchd (branch and bound)": {},
     "exhaustive search (peer)": {"search_levels": 1, "loop_search_levels": 1},
 }
+#: the localiser without the match ambiguity and the odometry calibration: the accuracy peer
+PLAIN = {"ambiguity_margin": 0.0, "calibrate_odometry": False}
 
 
 def seeds(text: str) -> list[int]:
@@ -60,7 +66,7 @@ def seeds(text: str) -> list[int]:
 
 def drive(config: dict, truth, odom, scans) -> dict:
     """One drive: per-keyframe wall and CPU ms, and the ATEs."""
-    loc = Localiser(config, odom[0])
+    loc = Localiser({"localisation": config}, odom[0])
     wall, cpu, poses = [], [], []
     for k, (o, pts) in enumerate(zip(odom, scans)):
         w0, c0 = time.perf_counter(), time.process_time()
@@ -90,12 +96,17 @@ def main() -> None:
     odom = drifted_odometry(truth)
     segs = furnished_room()
     runs: dict[str, list[dict]] = {name: [] for name in PEERS}
+    accuracy: dict[tuple[str, str], list[float]] = {}
     for seed in args.seeds:
         for fov in fovs:
             rng = np.random.default_rng(seed)
             scans = [scan(segs, t, fov, 160, rng=rng) for t in truth]
             for name, config in PEERS.items():
                 runs[name].append(drive(config, truth, odom, scans))
+            for name, config in (("fetchd", {}), ("without ambiguity and calibration", PLAIN)):
+                accuracy.setdefault((name, "drifting"), []).append(
+                    runs[next(iter(PEERS))][-1]["online"] if not config else drive(config, truth, odom, scans)["online"])
+                accuracy.setdefault((name, "exact"), []).append(drive(config, truth, list(truth), scans)["online"])
     odo = ate(odom, truth)[0]
     print(f"{len(args.seeds)} seeds x {len(fovs)} fields of view, {args.laps} laps of a 4 m square "
           f"({runs[next(iter(PEERS))][0]['n']} keyframes a drive); odometry alone ATE {odo:.3f} m")
@@ -113,6 +124,11 @@ def main() -> None:
               f"{kfs.mean():7.3f} m {online.max():5.3f}  {sum(r['closures'] for r in rs)}")
     ours, peer = cpu50.values()
     print(f"CPU per keyframe, p50: fetchd {ours:.1f} ms, the exhaustive search {peer:.1f} ms (goal: under 15 ms)")
+    print("corrected-pose ATE online, mean (worst) over the drives:")
+    for name in ("fetchd", "without ambiguity and calibration"):
+        d, e = np.array(accuracy[(name, "drifting")]), np.array(accuracy[(name, "exact")])
+        print(f"  {name:35s} drifting odometry {d.mean():.3f} m ({d.max():.3f})   exact odometry {e.mean():.3f} m "
+              f"({e.max():.3f}; the localiser's own error: it should stay near 0)")
     search_only(truth, odom, segs)
 
 

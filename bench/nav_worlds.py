@@ -4,7 +4,8 @@
 Each episode runs the whole daemon in-process on a `random` world (``--seeds``,
 e.g. ``1-20`` or ``3 7 21-25``), asks it to approach the world's first object
 class (in name order), judges the result on the simulator's ground truth
-(reached = within the 35 cm standoff), then sends the robot ``home`` and judges
+(reached = within the 35 cm standoff, or, for an object on a table whose edge keeps
+the base further off, stopped where the arm can pick it after a turn in place), then sends the robot ``home`` and judges
 that on truth too (within 0.3 m of where it started). Every episode reports the
 localisation's absolute trajectory error against truth (RMSE and max), with the
 odometry-only error beside it, and a failed search the unknown floor it left
@@ -93,7 +94,7 @@ def main() -> int:
           f"{'unk m2':>6} {'loc ms':>9}  reason", flush=True)
     rows = []
     for (seed, mode, knobs, _), ep in zip(tasks, _episodes(tasks, args)):
-        ok = ep.result == "reached" and ep.truth_distance <= 0.35 + 1e-9
+        ok = ep.result == "reached" and (ep.truth_distance <= 0.35 + 1e-9 or ep.arm_reach)
         home_ok = ok and (args.no_home or (ep.home == "reached" and ep.home_truth_distance <= 0.3))
         rows.append((mode, knobs, ok, home_ok, ep))
         status = ("ok" if home_ok else "ok-nohome") if ok else ep.result
@@ -108,7 +109,8 @@ def main() -> int:
         if not home_ok and args.notes:
             for t, job, note in ep.notes[-args.notes:]:
                 print(f"{'':6}{t:7.1f} s {job}: {note[:140]}", flush=True)
-    print("\nsummary (success = reached within 0.35 m by ground truth, then home within 0.3 m by truth)")
+    print("\nsummary (success = reached within 0.35 m by ground truth, or stopped where the arm can pick the "
+          "object by truth (a table's edge keeps the base further off), then home within 0.3 m by truth)")
     for knobs in args.knobs:
         for mode in args.modes:
             eps = [(ok, ep) for m, k, ok, _, ep in rows if m == mode and k == knobs]

@@ -8,14 +8,19 @@ graph; :meth:`Localiser.update` is called for every camera frame with the
 odometry pose at the frame's capture, and does work only when the robot has
 moved a keyframe's worth since the last one:
 
-1. predict the new keyframe's map pose by odometry from the last keyframe;
+1. predict the new keyframe's map pose by odometry from the last keyframe, the
+   odometry step first corrected by the calibration learnt so far
+   (:mod:`.calibration`: distance scale, turn scale, heading drift per metre);
 2. match its scan against the likelihood field of the last ``submap_keyframes``
    keyframes plus the older ones near its predicted pose (map frame); a weak or empty scan is not matched and odometry
    alone carries the pose; a degenerate one (a lone wall) is used only along
    what it constrains (its covariance is "unknown" along the wall); a match
    further from the prediction than ``match_gate`` standard deviations is
    refused (a jump while turning in place is a wrong match, however well it
-   scores);
+   scores); a match whose scan fits nearly as well elsewhere in the window
+   carries that spread in its covariance (:attr:`ScanMatch.ambiguity`), so it
+   weighs little against odometry; only an unambiguous one teaches the
+   calibration;
 3. add the keyframe to the pose graph with an odometry edge and, if the match
    was accepted, a robust match edge; optimise (ISAM2, incremental);
 4. if it is near keyframes far back in the sequence, try a loop closure: the
@@ -150,6 +155,7 @@ class Localiser:
             ms = np.array(self._ms) if self._ms else np.zeros(1)
             return {"enabled": self.enabled, "keyframes": len(self._keyframes), **self._counts,
                     "rejections": dict(self._rejections), "generation": self._generation,
+                    "calibration": self._calibration_stats(),
                     "ms_per_keyframe": {"mean": float(ms.mean()), "p50": float(np.percentile(ms, 50)),
                                         "p95": float(np.percentile(ms, 95)), "max": float(ms.max())}}
 
@@ -335,6 +341,11 @@ class Localiser:
             self._correction = correction
             if bump:
                 self._generation += 1
+
+    def _calibration_stats(self) -> dict:
+        c = self._calibrator.current
+        return {"enabled": bool(self.settings.calibrate_odometry), "scale": c.scale, "turn": c.turn,
+                "drift_deg_per_m": math.degrees(c.drift), "observations": self._calibrator.observations}
 
     def _count(self, name: str) -> None:
         with self._state_lock:

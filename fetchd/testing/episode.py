@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from ..drivers.types import Pose2D
+from ..manipulation.ik import Unreachable
 from ..navigation.outcome import Cause
 from ..targets import Kind, Target
 
@@ -44,6 +45,10 @@ class Episode:
     localisation: dict | None = None  # the navigator's localisation status at the end
     #: the navigator's progress notes as (sim time since the episode began, job, note), oldest first
     notes: tuple = ()
+    #: by truth at the end of the approach: the nearest target object lies where the arm can pick it
+    #: top-down once the base turns in place to face it (what a grasp needs of an approach; an object on
+    #: a table may be that far in from the edge that the standoff cannot be reached)
+    arm_reach: bool = False
 
 
 def sim_daemon(overrides: Mapping[str, Any] | None = None, prefix: str = "fetchd-sim-"):
@@ -96,6 +101,7 @@ def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str
         ev, timed_out = _run_job(daemon, truth, lambda: daemon.navigator.approach(target, mode), done, results,
                                  track, wall_timeout, sim_timeout)
         final = truth.to_dict()
+        arm_reach = _in_arm_reach(daemon, final, target)
         if return_home and ev["result"] == "reached":
             done.clear()
             results.clear()
@@ -115,7 +121,30 @@ def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str
                    float(ev.get("sim_time", math.nan)), time.monotonic() - t0, track.driven(), ev.get("map"),
                    ate_rmse=ate[0], ate_max=ate[1], odom_rmse=odo[0], odom_max=odo[1],
                    unknown_m2=float(ev.get("unknown_m2", math.nan)), home=home_result,
-                   home_truth_distance=home_distance, localisation=loc, notes=tuple(notes))
+                   home_truth_distance=home_distance, localisation=loc, notes=tuple(notes), arm_reach=arm_reach)
+
+
+def _in_arm_reach(daemon, truth: Mapping[str, Any], target: str) -> bool:
+    """Whether an object of ``target`` (by truth) is within the arm's top-down reach from the robot's
+    true pose once the base turns in place to face it (the grasp's own settling turn)."""
+    manipulator = daemon.manipulator
+    if manipulator is None or Target.parse(target).kind is not Kind.OBJECT:
+        return False
+    robot = truth["robot"]
+    c, s = math.cos(robot["theta"]), math.sin(robot["theta"])
+    for o in truth["objects"]:
+        if o["class"] != Target.parse(target).name:
+            continue
+        dx, dy = o["x"] - robot["x"], o["y"] - robot["y"]
+        point = (c * dx + s * dy, -s * dx + c * dy, o["z"])
+        try:
+            hint = manipulator.ik.reposition_hint(point)
+        except Unreachable:      # the height itself is out of reach
+            continue
+        cr, sr = math.cos(-hint.rotate), math.sin(-hint.rotate)
+        if manipulator.ik.reachable((cr * point[0] - sr * point[1], sr * point[0] + cr * point[1], point[2])):
+            return True
+    return False
 
 
 def _run_job(daemon, truth, start_job, done, results, track, wall_timeout, sim_timeout):
