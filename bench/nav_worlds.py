@@ -8,7 +8,8 @@ class (in name order), judges the result on the simulator's ground truth
 the base further off, stopped where the arm can pick it after a turn in place), then sends the robot ``home`` and judges
 that on truth too (within 0.3 m of where it started). Every episode reports the
 localisation's absolute trajectory error against truth (RMSE and max), with the
-odometry-only error beside it, and a failed search the unknown floor it left
+odometry-only error beside it and the odometry calibration learnt (distance scale /
+heading drift in degrees per metre; the drift knobs' truth is 0.971 / -1.9), and a failed search the unknown floor it left
 inside the mapped hull. Mapped and vision mode are each other's peer in the same run; the
 realism knobs (camera latency, misregistration, odometry drift) run as a
 second condition. Detection is the simulator's ground truth unless ``--model``
@@ -91,7 +92,7 @@ def main() -> int:
                 tasks.append((seed, mode, knobs, over))
     print(f"{'seed':>4} {'mode':7} {'knobs':5} {'target':10} {'result':8} {'cause':11} {'truth m':>7} "
           f"{'sim s':>7} {'wall s':>7} {'driven m':>8} {'ATE m':>11} {'odom m':>11} {'home m':>7} "
-          f"{'unk m2':>6} {'loc ms':>9}  reason", flush=True)
+          f"{'unk m2':>6} {'loc ms':>9} {'calib':>11}  reason", flush=True)
     rows = []
     for (seed, mode, knobs, _), ep in zip(tasks, _episodes(tasks, args)):
         ok = ep.result == "reached" and (ep.truth_distance <= 0.35 + 1e-9 or ep.arm_reach)
@@ -103,7 +104,7 @@ def main() -> int:
               f"{ep.cause or '-':11} {ep.truth_distance:7.2f} {ep.sim_time:7.1f} {ep.wall_time:7.1f} "
               f"{ep.driven:8.2f} {ep.ate_rmse:5.2f}/{ep.ate_max:5.2f} {ep.odom_rmse:5.2f}/{ep.odom_max:5.2f} "
               f"{ep.home_truth_distance:7.2f} {(ep.unknown_m2 if not ok else float('nan')):6.1f} "
-              f"{_kf_ms(loc, 'p50'):4.1f}/{_kf_ms(loc, 'p95'):4.1f}  "
+              f"{_kf_ms(loc, 'p50'):4.1f}/{_kf_ms(loc, 'p95'):4.1f} {_calibration(loc):>11}  "
               f"{ep.reason[:60]}{'' if not ok or home_ok else ' | home: ' + str(ep.home)}"
               f"{'  map ' + ep.map if ep.map and not home_ok else ''}", flush=True)
         if not home_ok and args.notes:
@@ -137,6 +138,14 @@ def main() -> int:
 def _kf_ms(loc: dict | None, which: str) -> float:
     """The localisation's time per keyframe (``p50``, ``p95``, ...) from its status, or NaN."""
     return float(((loc or {}).get("ms_per_keyframe") or {}).get(which, math.nan))
+
+
+def _calibration(loc: dict | None) -> str:
+    """The odometry calibration learnt by the end, as distance scale / heading drift (deg per m)."""
+    cal = (loc or {}).get("calibration") or {}
+    if not cal.get("enabled"):
+        return "-"
+    return f"{cal['scale']:.3f}/{cal['drift_deg_per_m']:+.1f}"
 
 
 def _one(task, args):

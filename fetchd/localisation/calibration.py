@@ -66,14 +66,30 @@ class OdometryCalibrator:
         self._hh = np.zeros((2, 2))
         self._ht = np.zeros(2)
         self.observations = 0
+        self.refused = 0
         self.current = Calibration()
 
     #: what one step of prior weighs: a typical keyframe step (0.25 m, 15 degrees)
     TYPICAL_DISTANCE = 0.25
     TYPICAL_TURN = math.radians(15.0)
 
-    def observe(self, odom_step: Pose2D, matched_step: Pose2D) -> Calibration:
-        """Add one keyframe step: what odometry said (uncorrected) and what the scan match says."""
+    #: a step whose match disagrees with the calibrated odometry by more than this (m + fraction of the
+    #: distance; rad + fraction of the turn) is not a wheel bias but an event: a slip, a shove, a
+    #: stall against an obstacle, or a wrong match; it is not learnt from
+    GATE_XY = (0.02, 0.10)
+    GATE_THETA = (math.radians(1.5), 0.10)
+
+    def observe(self, odom_step: Pose2D, matched_step: Pose2D) -> bool:
+        """Add one keyframe step: what odometry said (uncorrected) and what the scan match says.
+        False (and nothing learnt) when they disagree by more than a bias could (:data:`GATE_XY`)."""
+        predicted = self.current.apply(odom_step)
+        dist = math.hypot(odom_step.x, odom_step.y)
+        off_xy = math.hypot(matched_step.x - predicted.x, matched_step.y - predicted.y)
+        off_theta = abs(wrap_angle(matched_step.theta - predicted.theta))
+        if (off_xy > self.GATE_XY[0] + self.GATE_XY[1] * dist
+                or off_theta > self.GATE_THETA[0] + self.GATE_THETA[1] * abs(odom_step.theta)):
+            self.refused += 1
+            return False
         lam = self.forgetting
         o = np.array([odom_step.x, odom_step.y])
         t = np.array([matched_step.x, matched_step.y])
@@ -85,7 +101,7 @@ class OdometryCalibrator:
         self._ht = lam * self._ht + h * matched_step.theta
         self.observations += 1
         self.current = self._fit()
-        return self.current
+        return True
 
     def _fit(self) -> Calibration:
         w = self.prior_weight

@@ -345,7 +345,8 @@ class Localiser:
     def _calibration_stats(self) -> dict:
         c = self._calibrator.current
         return {"enabled": bool(self.settings.calibrate_odometry), "scale": c.scale, "turn": c.turn,
-                "drift_deg_per_m": math.degrees(c.drift), "observations": self._calibrator.observations}
+                "drift_deg_per_m": math.degrees(c.drift), "observations": self._calibrator.observations,
+                "refused": self._calibrator.refused}
 
     def _count(self, name: str) -> None:
         with self._state_lock:

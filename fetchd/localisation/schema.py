@@ -50,7 +50,8 @@ FIELDS: dict[str, Field] = {
     "match_gate": Field(4.0, number(0.5, 1000.0), "a match is used only within this many standard deviations of the odometry "
                         "prediction (odometry edge noise plus the match floors below): no jumps while turning in place"),
     "match_sigma_xy": Field(0.02, number(0.0, 5.0), "floor added to a match's position standard deviation in the pose graph, m"),
-    "match_sigma_theta_deg": Field(0.5, number(0.0, 90.0), "floor added to a match's heading standard deviation in the pose graph"),
+    "match_sigma_theta_deg": Field(1.0, number(0.0, 90.0), "floor added to a match's heading standard deviation in the pose graph "
+                                   "(the sim's keyframe matches, replayed against truth, err by up to about 1 degree)"),
     # -- odometry edges
     "odom_sigma_xy": Field(0.01, number(0.0001, 5.0), "odometry edge position standard deviation, constant part, m"),
     "odom_sigma_xy_per_m": Field(0.05, number(0.0, 5.0), "... plus this per metre driven"),

@@ -58,14 +58,26 @@ def test_exact_odometry_leaves_the_calibration_at_identity():
     assert abs(c.scale - 1) < 0.005 and abs(c.turn - 1) < 0.01 and abs(math.degrees(c.drift)) < 0.3
 
 
-def test_a_few_steps_barely_move_it_and_wild_matches_are_clamped():
-    cal = OdometryCalibrator(max_scale_error=0.15, max_drift_deg_per_m=10.0)
-    cal.observe(Pose2D(0.25, 0.0, 0.0), Pose2D(0.27, 0.0, 0.0))
+def test_a_few_steps_barely_move_it():
+    cal = OdometryCalibrator()
+    assert cal.observe(Pose2D(0.25, 0.0, 0.0), Pose2D(0.27, 0.0, 0.0))
     assert 1.0 < cal.current.scale < 1.02             # one step of 8 % against a prior of 8 steps
-    for _ in range(200):
-        cal.observe(Pose2D(0.25, 0.0, 0.0), Pose2D(0.5, 0.0, 0.5))
+
+
+def test_a_step_no_wheel_bias_explains_is_not_learnt():
+    """A slip, a shove or a wrong match: 0.25 m of odometry, 0.5 m and 30 degrees by the match."""
+    cal = OdometryCalibrator()
+    assert not cal.observe(Pose2D(0.25, 0.0, 0.0), Pose2D(0.5, 0.0, 0.5))
+    assert not cal.observe(Pose2D(0.25, 0.0, 0.0), Pose2D(0.0, 0.0, 0.0))       # wheels spun, stuck
+    assert cal.current == Calibration() and (cal.observations, cal.refused) == (0, 2)
+
+
+def test_the_estimate_is_clamped_to_the_limits():
+    cal = OdometryCalibrator(max_scale_error=0.05, max_drift_deg_per_m=1.0)
+    for _ in range(300):
+        cal.observe(Pose2D(0.25, 0.0, 0.0), Pose2D(0.28, 0.0, math.radians(1.0)))
     c = cal.current
-    assert c.scale == pytest.approx(1.15) and math.degrees(c.drift) == pytest.approx(10.0)
+    assert c.scale == pytest.approx(1.05) and math.degrees(c.drift) == pytest.approx(1.0)
 
 
 def test_bad_settings_are_refused():
