@@ -21,6 +21,15 @@ fixes nothing along itself, and that direction's eigenvalue is ~0. Such a match
 is ``partial``: its covariance is "unknown" along the weak direction and
 honest across it, so a pose graph can still use what it does fix (the distance
 to the wall, the heading).
+
+Why an ambiguity beside the information: the information is the curvature of
+the one peak the refinement sits in, and says nothing of a second place in the
+window where the scan fits nearly as well (a post further along a row, a slide
+along a wall that a far corner barely stops, the first, half-seen views of a
+spin in place). The search's score surface does: :attr:`ScanMatch.ambiguity`
+is the spread of the lattice poses outside the best's own peak that score
+within ``ambiguity_margin`` of it, which the pose graph adds to the match's
+covariance. Loop closures keep their stricter thresholds and no ambiguity.
 """
 from __future__ import annotations
 

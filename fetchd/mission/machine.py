@@ -21,7 +21,9 @@ The rules, in the issue's words:
   a target lost during an approach is searched for again from its last
   sighting; a grasp that ends ``not_held`` (after the manipulator's own
   re-grasps) or cannot find or reach the object goes back to SEARCH from the
-  last sighting. Re-searches are bounded by ``mission.max_researches``.
+  last sighting. A drop into a bin that cannot start (the tag not seen lately,
+  the bin out of reach) goes back to RETURN to approach the bin again.
+  Re-searches and re-approaches are bounded by ``mission.max_researches``.
 * An e-stop pauses: effects are void, nothing moves, and only ``resume`` after
   the e-stop's reset goes on, by restarting the current phase's effect. An
   effect cancelled by someone else (a ``stop``, a fault, a replacing request)
@@ -443,6 +445,15 @@ def _on_manip_result(s: MissionState, inp: I.ManipResult, now: float, out: list)
 
 
 def _on_refused_effect(s: MissionState, inp: I.EffectRefused, now: float, out: list) -> MissionState:
+    if (s.phase is Phase.DELIVER and s.stage is Stage.PLACING and _dest(s).kind == "tag"
+            and s.researches < s.config.max_researches):
+        # the drop needs the bin's tag in view and the bin in reach (placing refuses an old sighting,
+        # since the map may have moved since): go back to the bin, which sights the tag again
+        s = dataclasses.replace(s, researches=s.researches + 1, timer_started=now)
+        _recovery(s, "reapproach", s.researches, now, f"the drop could not start: {inp.reason}", out)
+        out.append(A.Say("I need a better look at the bin; going back to it."))
+        s = _enter(s, Phase.RETURN, now, out, f"re-approaching the bin: {inp.reason or 'the drop was refused'}")
+        return _return(s, out)
     return _fail(s, MissionCause.REFUSED, f"{s.phase.value}: the request could not start: "
                  f"{inp.reason or 'no reason given'}", now, out, say=f"I could not go on with {_what(s)}.")
 

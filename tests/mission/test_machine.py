@@ -37,6 +37,27 @@ def test_fetch_to_a_tag_bin_runs_every_phase_in_order():
     assert acts[0] == A.Say("Bringing the banana to tag 2.")
 
 
+def test_a_drop_refused_for_an_old_tag_sighting_goes_back_to_the_bin_then_gives_up():
+    """Placing refuses a drop whose tag was not seen in the last seconds (the map may have moved
+    since): the mission re-approaches the bin, which sights the tag again, as often as it may
+    re-search; then it fails, naming the refusal."""
+    run = Run({"max_researches": 1})
+    run.accept(command("banana", "tag", tag_id=2))
+    run.grasp_to_held()
+    run.feed(I.NavResult(run.seq, True, None, "reached the bin"))
+    run.one(A.PlaceInBin)
+    run.feed(I.EffectRefused(run.seq, "place: tag:2 was last seen 7.5 s ago"))
+    assert run.state.phase is Phase.RETURN and run.state.holding and run.state.researches == 1
+    assert run.one(A.StartApproach).target == "tag:2"
+    assert run.one(A.Recovery).kind == "reapproach"
+    run.feed(I.NavResult(run.seq, True, None, "reached the bin"))
+    run.one(A.PlaceInBin)
+    run.feed(I.EffectRefused(run.seq, "place: tag:2 was last seen 6.0 s ago"))
+    assert run.state.phase is Phase.FAILED and run.state.outcome.cause is MissionCause.REFUSED
+    assert "last seen 6.0 s ago" in run.state.outcome.reason
+    assert run.phases() == ["LISTEN", "SEARCH", *GRASP_PHASES, "RETURN", "DELIVER", "RETURN", "DELIVER", "FAILED"]
+
+
 def test_home_delivery_goes_to_the_pose_at_command_time_and_places_on_the_floor():
     run = Run({"floor_place_forward": 0.4})
     run.accept(command("cup", "home"))
