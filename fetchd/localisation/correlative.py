@@ -40,27 +40,9 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 
-def _exhaustive(raster, wp, base, reach):
-    """Every lattice pose scored on ``raster`` (flat); ``(best lattice index, its summed score)``."""
-    side = 2 * reach + 1
-    best = -1.0
-    best_key = -1
-    for a in range(base.shape[0]):
-        base_a = base[a]
-        for i in range(-reach, reach + 1):
-            for j in range(-reach, reach + 1):
-                shift = j * wp + i
-                s = 0.0
-                for p in range(base_a.shape[0]):
-                    s += raster[base_a[p] + shift]
-                if s > best:
-                    best = s
-                    best_key = (a * side + i + reach) * side + j + reach
-    return best_key, best
-
-
 def _landscape(raster, wp, base, reach):
-    """Every lattice pose scored on ``raster`` (flat): the summed scores, (headings, columns, rows)."""
+    """Every lattice pose scored on ``raster`` (flat): the summed scores, (headings, columns, rows), in
+    lattice order (the exhaustive search is its argmax)."""
     side = 2 * reach + 1
     out = np.empty((base.shape[0], side, side), np.float64)
     for a in range(base.shape[0]):
@@ -166,7 +148,7 @@ _lock = threading.Lock()
 
 
 def _compiled():
-    """``(exhaustive, branch_and_bound)`` compiled by ``numba.njit(cache=True, nogil=True)``, on first use
+    """``(landscape, branch_and_bound)`` compiled by ``numba.njit(cache=True, nogil=True)``, on first use
     (numba is imported here, not at module import: it adds about 0.2 s). Without a writable cache
     directory they are compiled in every process instead (logged)."""
     global _kernels
@@ -175,14 +157,12 @@ def _compiled():
             if _kernels is None:
                 import numba
                 try:
-                    kernels = (numba.njit(cache=True, nogil=True)(_exhaustive),
-                               numba.njit(cache=True, nogil=True)(_branch_and_bound),
-                               numba.njit(cache=True, nogil=True)(_landscape))
+                    kernels = (numba.njit(cache=True, nogil=True)(_landscape),
+                               numba.njit(cache=True, nogil=True)(_branch_and_bound))
                 except RuntimeError as e:        # "cannot cache function ...: no locator available"
                     log.warning("scan matching compiled without numba's cache (%s); set NUMBA_CACHE_DIR "
                                 "to a writable directory to keep it between runs", e)
-                    kernels = (numba.njit(nogil=True)(_exhaustive), numba.njit(nogil=True)(_branch_and_bound),
-                               numba.njit(nogil=True)(_landscape))
+                    kernels = (numba.njit(nogil=True)(_landscape), numba.njit(nogil=True)(_branch_and_bound))
                 _kernels = kernels
     return _kernels
 
@@ -205,10 +185,11 @@ def _check(bounds: np.ndarray, wp: int, base: np.ndarray, reach: int) -> None:
 
 def exhaustive(bounds: np.ndarray, wp: int, base: np.ndarray, reach: int) -> tuple[int, float, int]:
     """The best lattice pose by scoring every one on ``bounds[0]``: ``(lattice index, mean score, poses
-    scored)``. The reference the branch-and-bound must equal."""
-    _check(bounds, wp, base, reach)
-    key, total = _compiled()[0](bounds[0], int(wp), base, int(reach))
-    return int(key), float(total) / base.shape[1], base.shape[0] * (2 * reach + 1) ** 2
+    scored)``. The reference the branch-and-bound must equal (ties to the lowest lattice index: the
+    surface is laid out in lattice order)."""
+    surface = landscape(bounds, wp, base, reach)
+    key = int(np.argmax(surface))
+    return key, float(surface.flat[key]), surface.size
 
 
 def branch_and_bound(bounds: np.ndarray, wp: int, base: np.ndarray, reach: int) -> tuple[int, float, int]:
@@ -224,7 +205,7 @@ def landscape(bounds: np.ndarray, wp: int, base: np.ndarray, reach: int) -> np.n
     offsets), offset index ``k`` meaning offset ``k - reach``: the whole score surface, for how
     ambiguous the best is (the exhaustive search's work, without its running maximum)."""
     _check(bounds, wp, base, reach)
-    return _compiled()[2](bounds[0], int(wp), base, int(reach)) / base.shape[1]
+    return _compiled()[0](bounds[0], int(wp), base, int(reach)) / base.shape[1]
 
 
 def unravel(key: int, reach: int) -> tuple[int, int, int]:

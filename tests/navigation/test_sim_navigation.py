@@ -94,13 +94,16 @@ def test_mapped_mode_finds_a_named_person_by_face_in_another_room(tmp_path):
 def test_a_random_home_with_the_drift_knobs_on_finds_the_object_and_returns_home():
     """Issue 12's acceptance test: a seeded random home (bench/nav_worlds.py's seed 2), the realism
     knobs on (latency, misregistration, odometry scale and heading drift), localisation on: the
-    approach ends within the standoff and ``home`` within 0.3 m of the start, both by truth."""
+    approach ends within the standoff (or, the banana being on a table whose edge keeps the base
+    further off, where the arm can pick it) and ``home`` within 0.3 m of the start, both by truth."""
     ep = run_episode(None, overrides={
         "sim": {"world": "random", "seed": 2, "camera_width": 320, "camera_height": 240,
                 "camera_latency_ms": 150.0, "misregistration_px": 4, "odom_scale_error": 0.03,
                 "odom_heading_drift_deg_per_m": 2.0},
         "navigation": {"drift_stop_px": 30, "drift_resume_px": 20}},
         wall_timeout=1500, sim_timeout=600, return_home=True)
-    assert ep.result == "reached" and ep.truth_distance <= STANDOFF, (ep.reason, ep.truth_distance)
+    assert ep.result == "reached" and (ep.truth_distance <= STANDOFF or ep.arm_reach), (ep.reason, ep.truth_distance)
     assert ep.home == "reached" and ep.home_truth_distance <= 0.3, (ep.home, ep.home_truth_distance)
     assert ep.localisation["enabled"] and ep.localisation["keyframes"] > 0
+    cal = ep.localisation["calibration"]        # the drift knobs' truth: 0.971 and -1.94 deg/m
+    assert abs(cal["scale"] - 1 / 1.03) < 0.015 and abs(cal["drift_deg_per_m"] + 2.0 / 1.03) < 1.0, cal
