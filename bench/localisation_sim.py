@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Localisation on the simulator's own scans, replayed: fetchd's localiser vs the same one without its
-match ambiguity and odometry calibration, on identical input.
+"""Localisation on the simulator's own scans, replayed: fetchd's localiser vs the one before its match
+ambiguity, odometry calibration and heading floor, on identical input.
 
 Why a replay: a live episode is not repeatable (thread timing changes the path,
 and the localiser's output changes where the robot drives), so one episode per
@@ -19,8 +19,9 @@ trajectory error against truth, RMSE over every frame, aligned at the start
 the TUM RGB-D benchmark does: a map rotated as a whole about the start counts
 there, not here); odometry alone beside it; the calibration learnt (distance
 scale / heading drift, deg/m; the drift knobs' truth is 0.971 / -1.94); and
-CPU ms per keyframe. The peer is fetchd with ``ambiguity_margin = 0`` and
-``calibrate_odometry = false`` in the same process on the same recordings.
+CPU ms per keyframe. The peer is the localiser as it was before those
+(``ambiguity_margin = 0``, ``calibrate_odometry = false``,
+``match_sigma_theta_deg = 0.5``), in the same process on the same recordings.
 
     .venv/bin/python bench/localisation_sim.py --record --seeds 1-6 [--knobs off on] [--dir D] [--jobs 2]
     .venv/bin/python bench/localisation_sim.py [--dir D] [--set localisation.KEY=VALUE ...]
@@ -44,7 +45,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from nav_worlds import KNOBS, parse_seeds, parse_sets  # noqa: E402
 
 DEFAULT_DIR = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "fetchd" / "scan-logs"
-PEER = {"ambiguity_margin": 0.0, "calibrate_odometry": False}
+#: the localiser as it was before the match ambiguity, the odometry calibration and the 1-degree heading floor
+PEER = {"ambiguity_margin": 0.0, "calibrate_odometry": False, "match_sigma_theta_deg": 0.5}
 
 
 # -- recording ---------------------------------------------------------------------------
@@ -181,7 +183,7 @@ def main() -> int:
     correlative.warm_up()
     print(f"{len(files)} recordings in {args.dir}; ATE RMSE in m over every frame (start-aligned / best-fit aligned)")
     print(f"{'recording':16} {'kf':>4} {'odometry':>8}   {'fetchd':>13} {'calib':>12} {'ms p50/p95':>10}   "
-          f"{'peer (no ambiguity, no calibration)':>36}")
+          f"{'peer (the localiser before)':>28}")
     rows = []
     for fn in files:
         rec = dict(np.load(fn))
