@@ -109,6 +109,7 @@ class Manipulator(GraspPhases, PlacePhases):
     def place(self, point: tuple[float, float, float] | None = None, target: Target | str | None = None) -> dict:
         if self.holding is None:
             raise ManipulationError("place: the gripper holds nothing (grasp or pick first)")
+        self.ensure_still_held("place")
         job = ManipJob("place", phase="place_above")
         job.place_point, job.line = self._place_plan(point, target)
         x, y, z = job.place_point
@@ -120,6 +121,8 @@ class Manipulator(GraspPhases, PlacePhases):
         return self._begin(ManipJob("release", phase="place_open"))
 
     def arm_pose(self, name: str) -> dict:
+        if self.holding is not None and name == "handover":
+            self.ensure_still_held("hand-over")
         try:
             targets = named_pose(self.description, name, self.cfg.carry_height)
         except PoseError as exc:

@@ -16,6 +16,8 @@ import enum
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..errors import FetchdError
+
 
 class Result(str, enum.Enum):
     HELD = "held"              #: a grasp (or pick) ended with the object verified in the hand
@@ -86,3 +88,9 @@ def cause_of(value: str) -> Cause:
         return Cause(value)
     except ValueError:
         return Cause.ERROR
+
+
+class ObjectLost(FetchdError):
+    """A place or hand-over of an object the gripper no longer holds: it fell out on the way. Kept
+    here, with the outcomes, so the mission can tell it from other refusals without importing the
+    manipulator."""

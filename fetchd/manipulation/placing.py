@@ -36,7 +36,7 @@ from .ik import Unreachable
 from .job import ManipJob
 from .looking import world_to_base
 from .motion import ArmMove, Progress
-from .outcome import Cause, Result
+from .outcome import Cause, ObjectLost, Result
 
 #: yaws tried for a place when the preferred yaw has no descent, radians
 PLACE_YAWS = (0.0, math.pi / 4, -math.pi / 4, math.pi / 2 - 1e-6, -math.pi / 2)
@@ -68,6 +68,26 @@ class PlacePhases:
 
     def pose_move(self, name: str, targets) -> ArmMove:
         return ArmMove(f"pose {name}", (dict(targets),))
+
+    def ensure_still_held(self, what: str) -> None:
+        """Raise :class:`ObjectLost` (and forget the object) if the fingers have closed past where the
+        object held them: it fell out on the way. A delivery of an empty hand must not report the
+        object delivered (seen in the sim: a 10-minute search for the bin, then "delivered", the
+        banana 10 m from the bin by truth)."""
+        held = self.holding or {}
+        at_grasp, target = held.get("aperture"), held.get("close_target")
+        if at_grasp is None or target is None:
+            return                      # held without an aperture on record: nothing to compare
+        _, gripper = self.readings()
+        a = gripper.aperture
+        tol = self.cfg.aperture_tolerance
+        if a is None or not math.isfinite(a):
+            return
+        if a <= float(target) + tol and a < float(at_grasp) - tol:
+            name = held.get("target", "the object")
+            self.holding = None
+            raise ObjectLost(f"{what}: the fingers have closed to {a * 1000:.0f} mm, past the {at_grasp * 1000:.0f} mm "
+                             f"they held the {name} at: it fell out on the way, nothing is in the hand")
 
     def _held_offset(self) -> float:
         """How far the pads held the object above its own support when it was grasped, m."""

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from ..errors import FetchdError
+from ..manipulation.outcome import ObjectLost
 from ..targets import Kind, Target
 from . import actions as A
 from . import inputs as I
@@ -73,7 +74,7 @@ class Effects:
             seq = getattr(action, "seq", None)
             log.warning("mission: %s refused: %s", type(action).__name__, exc)
             if seq is not None:
-                self.feed(I.EffectRefused(seq, str(exc)))
+                self.feed(I.EffectRefused(seq, str(exc), lost=isinstance(exc, ObjectLost)))
 
     def _run(self, a) -> None:
         if isinstance(a, A.StartApproach):

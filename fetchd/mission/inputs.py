@@ -254,10 +254,12 @@ class ManipResult:
 
 @dataclass(frozen=True)
 class EffectRefused:
-    """The runner could not start the action ``seq`` (its request raised: busy, bad point...)."""
+    """The runner could not start the action ``seq`` (its request raised: busy, bad point...);
+    ``lost``: because the object it was to deliver is no longer in the hand."""
 
     seq: int
     reason: str
+    lost: bool = False
 
     def __post_init__(self) -> None:
         _seq(self.seq)

@@ -445,6 +445,10 @@ def _on_manip_result(s: MissionState, inp: I.ManipResult, now: float, out: list)
 
 
 def _on_refused_effect(s: MissionState, inp: I.EffectRefused, now: float, out: list) -> MissionState:
+    if inp.lost:
+        s = dataclasses.replace(s, holding=False)
+        return _fail(s, MissionCause.DROPPED, f"I dropped {_what(s)} on the way: {inp.reason}", now, out,
+                     say=f"I dropped {_what(s)} on the way.")
     if (s.phase is Phase.DELIVER and s.stage is Stage.PLACING and _dest(s).kind == "tag"
             and s.researches < s.config.max_researches):
         # the drop needs the bin's tag in view and the bin in reach (placing refuses an old sighting,

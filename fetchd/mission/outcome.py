@@ -36,6 +36,7 @@ class MissionCause(str, enum.Enum):
     UNGRASPABLE = "ungraspable"        #: this gripper cannot take this object (too wide / narrow / low)
     GRASP_FAILED = "grasp_failed"      #: the grasp job failed otherwise (joint limit, blocked arm, ...)
     STILL_HELD = "still_held"          #: the gripper opened but the object stayed in it
+    DROPPED = "dropped"                #: the object fell out of the hand on the way to its destination
     DELIVERY_FAILED = "delivery_failed"  #: the place or hand-over failed otherwise
     ERROR = "error"                    #: an effect reported a bug
     INTERRUPTED = "interrupted"        #: see :attr:`Result.INTERRUPTED`

@@ -222,3 +222,23 @@ def test_the_handover_pose_keeps_the_gripper_and_object_clear_of_the_person_at_h
     nearest = nav["person_standoff"] - nav["standoff_margin"]          # where the approach aims
     assert tips + OBJECT_OUT + 0.1 <= nearest - PERSON_FRONT, (tips, nearest)
     assert abs(y) < 0.02 and 0.6 <= z <= 1.0
+
+
+def test_a_place_after_the_object_fell_out_on_the_way_is_refused_and_forgets_it(tmp_path):
+    """The fingers held the banana at 4 cm; by the bin they have closed to the commanded 3.5 cm: it
+    fell out. The drop is refused as ObjectLost (the mission then says dropped, not delivered),
+    nothing moves, and the manipulator no longer claims to hold it."""
+    from fetchd.manipulation.outcome import ObjectLost
+    rig = _holding(tmp_path)
+    rig.manip.holding = dict(HELD, aperture=0.040)
+    moves = rig.robot.drivers["arm"].joint_state().as_dict()
+    with pytest.raises(ObjectLost, match="fell out on the way"):
+        rig.manip.place(target="tag:0")
+    assert rig.manip.holding is None
+    assert rig.robot.drivers["arm"].joint_state().as_dict() == moves
+
+
+def test_a_place_with_the_object_still_between_the_fingers_goes_ahead(tmp_path):
+    rig = _holding(tmp_path)
+    rig.manip.holding = dict(HELD, aperture=HELD["close_target"] + 0.002)   # within the tolerance
+    assert rig.manip.place(target="tag:0")["job"]

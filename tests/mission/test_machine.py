@@ -58,6 +58,18 @@ def test_a_drop_refused_for_an_old_tag_sighting_goes_back_to_the_bin_then_gives_
     assert run.phases() == ["LISTEN", "SEARCH", *GRASP_PHASES, "RETURN", "DELIVER", "RETURN", "DELIVER", "FAILED"]
 
 
+@pytest.mark.parametrize("dest", [dict(kind="tag", tag_id=2), dict(kind="home")])
+def test_an_object_that_fell_out_on_the_way_ends_dropped_never_delivered(dest):
+    run = Run()
+    run.accept(command("banana", **dest))
+    run.grasp_to_held()
+    run.feed(I.NavResult(run.seq, True, None, "reached"))
+    run.feed(I.EffectRefused(run.seq, "place: the fingers have closed to 35 mm", lost=True))
+    out = run.state.outcome
+    assert run.state.phase is Phase.FAILED and out.cause is MissionCause.DROPPED
+    assert "dropped the banana on the way" in out.reason and not run.state.holding
+
+
 def test_home_delivery_goes_to_the_pose_at_command_time_and_places_on_the_floor():
     run = Run({"floor_place_forward": 0.4})
     run.accept(command("cup", "home"))
