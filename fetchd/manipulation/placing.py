@@ -37,6 +37,7 @@ from .job import ManipJob
 from .looking import world_to_base
 from .motion import ArmMove, Progress
 from .outcome import Cause, ObjectLost, Result
+from .verify import Vote, aperture_signal
 
 #: yaws tried for a place when the preferred yaw has no descent, radians
 PLACE_YAWS = (0.0, math.pi / 4, -math.pi / 4, math.pi / 2 - 1e-6, -math.pi / 2)
@@ -70,24 +71,22 @@ class PlacePhases:
         return ArmMove(f"pose {name}", (dict(targets),))
 
     def ensure_still_held(self, what: str) -> None:
-        """Raise :class:`ObjectLost` (and forget the object) if the fingers have closed past where the
-        object held them: it fell out on the way. A delivery of an empty hand must not report the
-        object delivered (seen in the sim: a 10-minute search for the bin, then "delivered", the
-        banana 10 m from the bin by truth)."""
+        """Raise :class:`ObjectLost` (and forget the object) if the fingers' gap now says nothing is
+        between them, by the same test that verified the grasp (:func:`~.verify.aperture_signal`
+        against the planned width and the commanded close): it fell out on the way. A delivery of
+        an empty hand must not report the object delivered (seen in the sim: a 10-minute search for
+        the bin, then "delivered", the banana 10 m from the bin by truth)."""
         held = self.holding or {}
-        at_grasp, target = held.get("aperture"), held.get("close_target")
-        if at_grasp is None or target is None:
-            return                      # held without an aperture on record: nothing to compare
+        width, target = (held.get("plan") or {}).get("width"), held.get("close_target")
+        if width is None or target is None:
+            return                      # held without a planned grasp on record: nothing to compare
         _, gripper = self.readings()
-        a = gripper.aperture
-        tol = self.cfg.aperture_tolerance
-        if a is None or not math.isfinite(a):
-            return
-        if a <= float(target) + tol and a < float(at_grasp) - tol:
-            name = held.get("target", "the object")
+        signal = aperture_signal(gripper.aperture, self.robot.drivers["arm"].gripper_range, float(width),
+                                 close_target=float(target))
+        if signal.vote is Vote.NOT_HELD:
             self.holding = None
-            raise ObjectLost(f"{what}: the fingers have closed to {a * 1000:.0f} mm, past the {at_grasp * 1000:.0f} mm "
-                             f"they held the {name} at: it fell out on the way, nothing is in the hand")
+            raise ObjectLost(f"{what}: {signal.detail}; the {held.get('target', 'object')} fell out on the way, "
+                             "nothing is in the hand")
 
     def _held_offset(self) -> float:
         """How far the pads held the object above its own support when it was grasped, m."""

@@ -127,13 +127,13 @@ def run_episode(target: str | None, mode: str = "mapped", overrides: Mapping[str
 def _in_arm_reach(daemon, truth: Mapping[str, Any], target: str) -> bool:
     """Whether an object of ``target`` (by truth) is within the arm's top-down reach from the robot's
     true pose once the base turns in place to face it (the grasp's own settling turn)."""
-    manipulator = daemon.manipulator
-    if manipulator is None or Target.parse(target).kind is not Kind.OBJECT:
+    manipulator, wanted = daemon.manipulator, Target.parse(target)
+    if manipulator is None or wanted.kind is not Kind.OBJECT:
         return False
     robot = truth["robot"]
     c, s = math.cos(robot["theta"]), math.sin(robot["theta"])
     for o in truth["objects"]:
-        if o["class"] != Target.parse(target).name:
+        if o["class"] != wanted.name:
             continue
         dx, dy = o["x"] - robot["x"], o["y"] - robot["y"]
         point = (c * dx + s * dy, -s * dx + c * dy, o["z"])

@@ -230,7 +230,7 @@ def test_a_place_after_the_object_fell_out_on_the_way_is_refused_and_forgets_it(
     nothing moves, and the manipulator no longer claims to hold it."""
     from fetchd.manipulation.outcome import ObjectLost
     rig = _holding(tmp_path)
-    rig.manip.holding = dict(HELD, aperture=0.040)
+    rig.manip.holding = dict(HELD, plan={"yaw": 0.0, "width": 0.040}, aperture=0.040)
     moves = rig.robot.drivers["arm"].joint_state().as_dict()
     with pytest.raises(ObjectLost, match="fell out on the way"):
         rig.manip.place(target="tag:0")
@@ -240,5 +240,8 @@ def test_a_place_after_the_object_fell_out_on_the_way_is_refused_and_forgets_it(
 
 def test_a_place_with_the_object_still_between_the_fingers_goes_ahead(tmp_path):
     rig = _holding(tmp_path)
-    rig.manip.holding = dict(HELD, aperture=HELD["close_target"] + 0.002)   # within the tolerance
+    for _ in range(50):                        # the banana holds the fingers 4 cm apart
+        rig.robot.set_gripper(0.040, 0.1, source="test")
+        rig.robot.loop.step()
+    rig.manip.holding = dict(HELD, plan={"yaw": 0.0, "width": 0.040}, aperture=0.040)
     assert rig.manip.place(target="tag:0")["job"]
