@@ -19,9 +19,10 @@ trajectory error against truth, RMSE over every frame, aligned at the start
 the TUM RGB-D benchmark does: a map rotated as a whole about the start counts
 there, not here); odometry alone beside it; the calibration learnt (distance
 scale / heading drift, deg/m; the drift knobs' truth is 0.971 / -1.94); and
-CPU ms per keyframe. The peer is the localiser as it was before those
-(``ambiguity_margin = 0``, ``calibrate_odometry = false``,
-``match_sigma_theta_deg = 0.5``), in the same process on the same recordings.
+CPU ms per keyframe; keyframes held as wheel slips. The peer is the localiser
+as it was before those (``ambiguity_margin = 0``, ``calibrate_odometry =
+false``, ``match_sigma_theta_deg = 0.5``, ``slip_overlap = 0``), in the same
+process on the same recordings.
 
     .venv/bin/python bench/localisation_sim.py --record --seeds 1-6 [--knobs off on] [--dir D] [--jobs 2]
     .venv/bin/python bench/localisation_sim.py [--dir D] [--set localisation.KEY=VALUE ...]
@@ -46,7 +47,7 @@ from nav_worlds import KNOBS, parse_seeds, parse_sets  # noqa: E402
 
 DEFAULT_DIR = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "fetchd" / "scan-logs"
 #: the localiser as it was before the match ambiguity, the odometry calibration and the 1-degree heading floor
-PEER = {"ambiguity_margin": 0.0, "calibrate_odometry": False, "match_sigma_theta_deg": 0.5}
+PEER = {"ambiguity_margin": 0.0, "calibrate_odometry": False, "match_sigma_theta_deg": 0.5, "slip_overlap": 0.0}
 
 
 # -- recording ---------------------------------------------------------------------------
@@ -183,7 +184,7 @@ def main() -> int:
     correlative.warm_up()
     print(f"{len(files)} recordings in {args.dir}; ATE RMSE in m over every frame (start-aligned / best-fit aligned)")
     print(f"{'recording':16} {'kf':>4} {'odometry':>8}   {'fetchd':>13} {'calib':>12} {'ms p50/p95':>10}   "
-          f"{'peer (the localiser before)':>28}")
+          f"{'slips':>5}   {'peer (the localiser before)':>28}")
     rows = []
     for fn in files:
         rec = dict(np.load(fn))
@@ -192,7 +193,7 @@ def main() -> int:
         rows.append((str(rec["knobs"]), a, b))
         print(f"{Path(fn).stem:16} {a['keyframes']:4d} {a['odom']:8.3f}   {a['start']:6.3f}/{a['aligned']:6.3f} "
               f"{cal['scale']:5.3f}/{cal['drift_deg_per_m']:+5.2f} "
-              f"{np.percentile(a['cpu'], 50):4.1f}/{np.percentile(a['cpu'], 95):4.1f}   "
+              f"{np.percentile(a['cpu'], 50):4.1f}/{np.percentile(a['cpu'], 95):4.1f} {a['stats']['slips']:5d}   "
               f"{b['start']:6.3f}/{b['aligned']:6.3f} {np.percentile(b['cpu'], 50):4.1f}/{np.percentile(b['cpu'], 95):4.1f}",
               flush=True)
     for knobs in ("off", "on"):

@@ -20,7 +20,10 @@ moved a keyframe's worth since the last one:
    scores); a match whose scan fits nearly as well elsewhere in the window
    carries that spread in its covariance (:attr:`ScanMatch.ambiguity`), so it
    weighs little against odometry; only an unambiguous one teaches the
-   calibration;
+   calibration; but first, a scan that lies point for point on the last
+   keyframe's where the robot was, and not where the wheels say it went, is a
+   *slip* (:mod:`.stillness`: a wedged base, spinning wheels): the keyframe
+   stays where the last one was, unmatched, and the update says so;
 3. add the keyframe to the pose graph with an odometry edge and, if the match
    was accepted, a robust match edge; optimise (ISAM2, incremental);
 4. if it is near keyframes far back in the sequence, try a loop closure: the
@@ -59,6 +62,7 @@ from .likelihood import LikelihoodField
 from .matcher import MatchConfig, ScanMatch, match_scan
 from .pose_graph import PoseGraph
 from .se2 import IDENTITY, between, compose, inverse, require_points, require_pose
+from .stillness import stood_still
 from .thinning import thin
 from .world_points import WorldPoints
 
@@ -71,6 +75,9 @@ LOOP_QUERY_POINTS = 250
 #: spread less than this about it (m, and rad): one fit, not a slide along a wall or a choice of two
 CALIBRATION_MAX_SPREAD_XY = 0.03
 CALIBRATION_MAX_SPREAD_THETA = math.radians(1.0)
+#: a keyframe the robot took standing still (a slip) is tied to the last one by a zero-motion edge this
+#: sure: the scans overlapping point for point within slip_distance say so (m, m, rad)
+STILL_SIGMAS = (0.02, 0.02, math.radians(1.0))
 #: keyframe timings kept for stats
 TIMING_WINDOW = 2000
 
@@ -78,13 +85,15 @@ TIMING_WINDOW = 2000
 @dataclass(frozen=True)
 class LocalisationUpdate:
     """What one :meth:`Localiser.update` did: the corrected pose at the scan's capture, the keyframe
-    added (if any), its scan match (if one was tried), whether a loop closed, and the time it took."""
+    added (if any), its scan match (if one was tried), whether a loop closed, the time it took, and
+    whether the scan showed the wheels slipping (turning while the robot stood still)."""
 
     pose: Pose2D
     keyframe: Keyframe | None
     match: ScanMatch | None
     loop_closed: bool
     ms: float
+    slipped: bool = False
 
 
 class Localiser:
@@ -109,7 +118,7 @@ class Localiser:
         self._generation = 0
         self._last_loop_attempt = -math.inf
         self._counts = {"matches_ok": 0, "matches_partial": 0, "matches_rejected": 0, "unmatched": 0,
-                        "loop_attempts": 0, "loop_closures": 0}
+                        "loop_attempts": 0, "loop_closures": 0, "slips": 0}
         self._rejections: dict[str, int] = {}
         self._ms: deque[float] = deque(maxlen=TIMING_WINDOW)
         if self.enabled:
@@ -174,11 +183,11 @@ class Localiser:
             last = self._keyframes[-1] if self._keyframes else None
             if last is not None and not self._keyframe_due(last, odom):
                 return LocalisationUpdate(self.to_map(odom), None, None, False, (self._timer() - start) * 1e3)
-            keyframe, match, loop = self._add_keyframe(odom, pts, float(stamp))
+            keyframe, match, loop, slipped = self._add_keyframe(odom, pts, float(stamp))
             ms = (self._timer() - start) * 1e3
             with self._state_lock:
                 self._ms.append(ms)
-            return LocalisationUpdate(keyframe.pose, keyframe, match, loop, ms)
+            return LocalisationUpdate(keyframe.pose, keyframe, match, loop, ms, slipped)
 
     def _keyframe_due(self, last: Keyframe, odom: Pose2D) -> bool:
         moved = between(last.odom, odom)
@@ -197,20 +206,31 @@ class Localiser:
             self._graph.optimize()
             keyframe = Keyframe.make(0, stamp, odom, pose, scan, normal_radius)
             self._publish([keyframe], keyframe)
-            return keyframe, None, False
+            return keyframe, None, False, False
         last = self._keyframes[-1]
         raw = between(last.odom, odom)
         step = self._calibrator.current.apply(raw) if s.calibrate_odometry else raw
         predicted = compose(last.pose, step)
-        match = self._match_recent(scan, predicted, self._submap(predicted))
-        accepted = match is not None and (match.ok or match.partial) and self._plausible(match, predicted, step)
-        self._graph.add_node(key, match.pose if accepted else predicted)
-        self._graph.add_between(key - 1, key, step, self._odometry_sigmas(step))
-        if accepted:
-            self._graph.add_between(key - 1, key, between(last.pose, match.pose),
-                                    covariance=self._edge_covariance(match), robust=True)
-        if accepted and match.ok and self._unambiguous(match):
-            self._calibrator.observe(raw, between(last.pose, match.pose))
+        still = stood_still(last.points, scan, step, distance=s.slip_distance, min_overlap=s.slip_overlap,
+                            margin=s.slip_margin, min_points=s.min_points)
+        if still.slipped:
+            # the wheels turned, the robot did not: the keyframe is where the last one was, held there
+            # by a zero-motion edge in place of the wheels' (no map match: it would search around
+            # where the wheels put the robot, and the calibration does not learn from a slip)
+            self._count("slips")
+            self._graph.add_node(key, last.pose)
+            self._graph.add_between(key - 1, key, IDENTITY, STILL_SIGMAS)
+            match = None
+        else:
+            match = self._match_recent(scan, predicted, self._submap(predicted))
+            accepted = match is not None and (match.ok or match.partial) and self._plausible(match, predicted, step)
+            self._graph.add_node(key, match.pose if accepted else predicted)
+            self._graph.add_between(key - 1, key, step, self._odometry_sigmas(step))
+            if accepted:
+                self._graph.add_between(key - 1, key, between(last.pose, match.pose),
+                                        covariance=self._edge_covariance(match), robust=True)
+            if accepted and match.ok and self._unambiguous(match):
+                self._calibrator.observe(raw, between(last.pose, match.pose))
         estimate = self._graph.optimize()
         keyframe = Keyframe.make(key, stamp, odom, estimate[key], scan, normal_radius)
         keyframes = self._moved(self._keyframes, estimate) + [keyframe]
@@ -218,7 +238,7 @@ class Localiser:
         if loop is not None:
             keyframes = loop
         self._publish(keyframes, keyframes[-1], bump=loop is not None)
-        return keyframes[-1], match, loop is not None
+        return keyframes[-1], match, loop is not None, still.slipped
 
     def _match_recent(self, scan: np.ndarray, predicted: Pose2D, submap: list[Keyframe]) -> ScanMatch | None:
         """The scan matched against ``submap``, or None (counted) when there is too little to match."""

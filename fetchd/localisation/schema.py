@@ -49,6 +49,12 @@ FIELDS: dict[str, Field] = {
                                      "keyframe steps (0.25 m, 15 degrees) of evidence"),
     "match_gate": Field(4.0, number(0.5, 1000.0), "a match is used only within this many standard deviations of the odometry "
                         "prediction (odometry edge noise plus the match floors below): no jumps while turning in place"),
+    "slip_overlap": Field(0.85, number(0.0, 1.0), "wheel slip: a new keyframe's scan lying on the last one's (robot frame) for at least "
+                          "this fraction of its points, within slip_distance, means the robot stood still while its "
+                          "wheels turned; the navigator then backs away as from a stall (0: off)"),
+    "slip_margin": Field(0.3, number(0.0, 1.0), "... and that fraction beats the overlap where the wheels put the robot by this "
+                         "(along a corridor both are high: no verdict)"),
+    "slip_distance": Field(0.03, number(0.001, 0.5), "... a point within this of the last scan's overlaps it, m"),
     "match_sigma_xy": Field(0.02, number(0.0, 5.0), "floor added to a match's position standard deviation in the pose graph, m"),
     "match_sigma_theta_deg": Field(1.0, number(0.0, 90.0), "floor added to a match's heading standard deviation in the pose graph "
                                    "(the sim's keyframe matches, replayed against truth, err by up to about 1 degree)"),

@@ -47,6 +47,8 @@ class Localised:
     pose: Pose2D
     rays: raycast.RaySegments
     rebuilt: bool
+    #: the scan says the robot stood still while its wheels turned a keyframe's worth (a wedged base)
+    slipped: bool = False
 
 
 class NavLocalisation:
@@ -71,7 +73,8 @@ class NavLocalisation:
         self.rebuild_ms = 0.0
 
     def localise(self, frame: RGBDFrame, odom: Pose2D) -> Localised:
-        """Localise ``frame``, captured at odometry pose ``odom``; returns its rays on the map."""
+        """Localise ``frame``, captured at odometry pose ``odom``; returns its rays on the map, and
+        whether the wheels slipped (:mod:`fetchd.localisation.stillness`)."""
         local = raycast.cast(frame, ORIGIN, self.cfg)
         if self.localiser is None:
             return Localised(odom, raycast.transform(local, odom), False)
@@ -85,7 +88,7 @@ class NavLocalisation:
         generation = self.localiser.generation
         rebuilt = generation != self._generation
         self._generation = generation
-        return Localised(update.pose, raycast.transform(local, update.pose), rebuilt)
+        return Localised(update.pose, raycast.transform(local, update.pose), rebuilt, update.slipped)
 
     def record_path(self, odom: Pose2D) -> None:
         """Remember where the robot's centre is now, every ``PATH_STEP`` metres (the trail)."""

@@ -412,10 +412,11 @@ class MappedBehaviours:
                                   f"then replanning")
         return cmd
 
-    def _stalled(self, job: Job, now: float) -> None:
-        """Driving was commanded but the robot has not moved (:mod:`.stall`): treat it as a reactive
-        stop — back up, then replan (a frontier that keeps wedging the robot is blacklisted, a
-        goto or home that keeps stalling fails blocked like one that keeps meeting obstacles)."""
+    def _stalled(self, job: Job, now: float, why: str | None = None) -> None:
+        """Driving was commanded but the robot has not moved (:mod:`.stall`, or the localiser saw the
+        wheels slip: ``why``): treat it as a reactive stop — back up, then replan (a frontier that
+        keeps wedging the robot is blacklisted, a goto or home that keeps stalling fails blocked
+        like one that keeps meeting obstacles)."""
         self.follower.clear()
         job.recover_until = now + BACKUP_TIME
         job.reactive_stops += 1
@@ -429,8 +430,8 @@ class MappedBehaviours:
             job.goal_frontier = None
         if self._approach is not None and job.kind == "approach" and job.phase == "approach":
             self._approach.request_replan()
-        note = (f"stalled: driving commanded for {self.cfg.stall_time:g} s without moving; "
-                "backing up, then replanning")
+        note = ((why or f"stalled: driving commanded for {self.cfg.stall_time:g} s without moving")
+                + "; backing up, then replanning")
         log.info("navigation: %s", note)
         job.history.append(note)
         self.events.publish("navigation", state="progress", job=job.kind, note=note)

@@ -225,6 +225,9 @@ class Navigator(MappedBehaviours):
             job = self._job
             if job is not None and not job.paused:
                 job.cycles += 1
+                if seen.slipped and self.clock.now() >= job.recover_until:
+                    self._stalled(job, self.clock.now(), "wheel slip: the wheels turned a keyframe's worth while "
+                                                         "the scan stayed put (the base is wedged)")
                 cmd = self._decide(job, frame, detections, pose)
                 self._apply(job, cmd)
         self.cycle_ms = (time.perf_counter() - t0) * 1000.0

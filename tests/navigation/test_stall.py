@@ -38,3 +38,37 @@ def test_a_stop_rearms_the_watch_and_zero_stall_time_turns_it_off():
     assert not any(watch.commanded(3.2 + 0.2 * k, 0.2, 0.0, HERE) for k in range(19))
     off = StallWatch(navigation_config(stall_time=0.0))
     assert not any(feed(off, [HERE] * 100))
+
+
+def test_a_wheel_slip_seen_by_the_localiser_backs_the_robot_away_once_per_slip(tmp_path):
+    """The stall watch cannot see a wedged base whose odometry runs on; the localiser can (its scan
+    stays put). A slip it reports makes the navigator back up and replan, as after a stall."""
+    from types import SimpleNamespace
+
+    from fetchd.navigation.localising import Localised
+    from fetchd.navigation.mapped import BACKUP_SPEED
+    from fetchd.testing.synthetic import Scene
+
+    from nav_helpers import frame, stub_navigator
+
+    nav, robot, seen = stub_navigator(tmp_path, grid_size=160)
+    nav.poses = SimpleNamespace(odom_at=lambda stamp: robot.odometry.pose)
+    real = nav.localisation.localise
+    slips = iter([False, True, False, False])
+
+    def localise(fr, odom):
+        out = real(fr, odom)
+        return Localised(out.pose, out.rays, out.rebuilt, next(slips))
+
+    nav.localisation.localise = localise
+    nav.goto(1.5, 0.0)
+    fr = frame(Scene([]), robot.pose)
+    nav.cycle(fr)
+    assert robot.drives and robot.drives[-1][0] != BACKUP_SPEED      # driving to the goal
+    nav.cycle(fr)                                                      # the slip
+    assert robot.drives[-1] == (BACKUP_SPEED, 0.0)
+    notes = [e.get("note", "") for e in seen if e["kind"] == "navigation"]
+    assert sum("wheel slip" in n for n in notes) == 1
+    assert nav._job.reactive_stops == 1 and nav._job.phase == "plan"
+    nav.cycle(fr)                                                      # still backing up, no second stall
+    assert robot.drives[-1] == (BACKUP_SPEED, 0.0) and nav._job.reactive_stops == 1
