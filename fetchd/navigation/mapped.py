@@ -40,6 +40,10 @@ CREEP_SPEED = 0.08
 #: too near to be mapped (rays start at navigation.ray_min), comes into mapping range
 BACKUP_SPEED = -0.1
 BACKUP_TIME = 2.0
+#: a backward step needs floor the footprint swept (and no obstacle) this far (m) past the robot's
+#: clearance radius, straight behind and at these angles (rad) either side of straight behind
+BACKUP_LOOK = 0.03
+BACKUP_ARC = (0.0, math.radians(40.0), -math.radians(40.0))
 #: reactive stops on the way to one frontier before it is blacklisted
 MAX_REACTIVE_STOPS = 3
 #: frontier plans tried per cycle
@@ -411,6 +415,28 @@ class MappedBehaviours:
             return stop("replan", f"obstacle {clearance:.2f} m ahead (reactive stop); backing up, "
                                   f"then replanning")
         return cmd
+
+    def _backing(self, job: Job, pose: Pose2D, now: float) -> Command | None:
+        """A recovery's backward step, or None (the recovery ends: replan from here) when the floor
+        just behind the robot is not floor it has driven over, or is an obstacle on the map.
+
+        The camera looks ahead only, so behind the robot is known only where its footprint has
+        been. A blind backup once drove the base into a chair leg after a reactive stop, where it
+        stuck with its wheels spinning (simulator, random seed 17)."""
+        grid = self.grid
+        reach = self.cfg.robot_radius + BACKUP_LOOK
+        occupied = grid.occupied()
+        for off in BACKUP_ARC:
+            heading = pose.theta + math.pi + off
+            r, c = grid.world_to_cell(pose.x + reach * math.cos(heading), pose.y + reach * math.sin(heading))
+            if not grid.in_bounds(r, c) or not grid.swept[r, c] or occupied[r, c]:
+                job.recover_until = now
+                note = "not backing up: the floor behind is not known free; replanning from here"
+                if not job.history or job.history[-1] != note:
+                    job.history.append(note)
+                return None
+        return Command("drive", BACKUP_SPEED, 0.0, self.cfg.command_duration,
+                       "backing away from an obstacle too near to map")
 
     def _stalled(self, job: Job, now: float, why: str | None = None) -> None:
         """Driving was commanded but the robot has not moved (:mod:`.stall`, or the localiser saw the

@@ -51,7 +51,7 @@ from .grid import OccupancyGrid
 from .job import Job
 from .localising import NavLocalisation
 from .map_image import render, save_png
-from .mapped import BACKUP_SPEED, MappedBehaviours
+from .mapped import MappedBehaviours
 from .outcome import Cause, NavOutcome
 from .params import section, with_clearance
 from .reactive import forward_clearance
@@ -238,8 +238,9 @@ class Navigator(MappedBehaviours):
             kind = kind_of(job.target, self.cfg)
             self._tilt(job, kind.scan_tilt if job.phase == "scan" else kind.drive_tilt)
         if now < job.recover_until:
-            return Command("drive", BACKUP_SPEED, 0.0, self.cfg.command_duration,
-                           "backing away from an obstacle too near to map")
+            backing = self._backing(job, pose, now)
+            if backing is not None:
+                return backing
         if job.kind == "approach":
             sighting = self._sighting(job.target, frame, detections, pose)
             if job.mode == "vision":

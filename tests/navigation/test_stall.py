@@ -61,6 +61,8 @@ def test_a_wheel_slip_seen_by_the_localiser_backs_the_robot_away_once_per_slip(t
         return Localised(out.pose, out.rays, out.rebuilt, next(slips))
 
     nav.localisation.localise = localise
+    for k in range(8):                               # it came from behind: that floor is known free
+        nav.grid.mark_swept(-0.4 + 0.05 * k, 0.0)
     nav.goto(1.5, 0.0)
     fr = frame(Scene([]), robot.pose)
     nav.cycle(fr)
@@ -72,3 +74,29 @@ def test_a_wheel_slip_seen_by_the_localiser_backs_the_robot_away_once_per_slip(t
     assert nav._job.reactive_stops == 1 and nav._job.phase == "plan"
     nav.cycle(fr)                                                      # still backing up, no second stall
     assert robot.drives[-1] == (BACKUP_SPEED, 0.0) and nav._job.reactive_stops == 1
+
+
+def test_a_recovery_never_backs_blind_onto_floor_the_robot_has_not_driven(tmp_path):
+    """The camera looks ahead: behind the robot is known only where its footprint has been. With
+    nothing swept behind it, a stall's recovery replans from where the robot stands instead."""
+    from fetchd.navigation.job import Job
+    from fetchd.navigation.mapped import BACKUP_SPEED
+
+    from nav_helpers import stub_navigator
+
+    nav, robot, _ = stub_navigator(tmp_path, grid_size=160)
+    here = Pose2D(0.0, 0.0, 0.0)
+    nav.grid.mark_swept(0.0, 0.0)
+    job = Job("goto", "mapped", goal=(1.5, 0.0), phase="follow")
+    nav._stalled(job, 10.0)
+    assert nav._backing(job, here, 10.0) is None and job.recover_until == 10.0
+    assert "not backing up" in job.history[-1]
+    for k in range(8):
+        nav.grid.mark_swept(-0.4 + 0.05 * k, 0.0)
+    nav._stalled(job, 20.0)
+    cmd = nav._backing(job, here, 20.0)
+    assert cmd is not None and cmd.linear == BACKUP_SPEED and job.recover_until > 20.0
+    # an obstacle on the map just behind (a chair leg seen on the way in) stops it too
+    r, c = nav.grid.world_to_cell(-0.22, 0.0)
+    nav.grid.log_odds[r, c] = 3.0
+    assert nav._backing(job, here, 20.0) is None
