@@ -60,6 +60,10 @@ CREEP_TIMEOUT = 15.0
 #: the grasp then decides (it turns the base, or says out of reach) rather than the mission
 #: falling back to vision mode, whose approach has no closing gap
 CLOSING_REACH = 0.18
+#: an approach's path ends within the standoff plus this (m) of the target when the map allows it
+#: (on the target's side of its table, where the creep can finish), else within the standoff plus
+#: the loose slack
+APPROACH_TIGHT_SLACK, APPROACH_REACH_SLACK = 0.1, 0.35
 #: reactive stops a goto or home takes (each one replans) before it fails as blocked
 MAX_TRAVEL_STOPS = 8
 #: times an approach that lost sight of its target restarts from perception's estimate
@@ -360,10 +364,16 @@ class MappedBehaviours:
             # a centred sighting at the estimate makes the fresh approach plan to it now
             cmd = approach.update(now, pose, _at_estimate(now, confirmed))
         if cmd.kind == "plan":
-            reach = kind_of(job.target, self.cfg).standoff + 0.35
-            route = plan_route(self.grid, (pose.x, pose.y), cmd.goal, reach=reach)
+            standoff = kind_of(job.target, self.cfg).standoff
+            start = (pose.x, pose.y)
+            # first a path ending where the last creep can finish (the target's own side of its
+            # table), then one ending anywhere near: the nearest cell within the loose reach is
+            # often across the table, where the creep stops at the edge out of the arm's reach
+            route = plan_route(self.grid, start, cmd.goal, reach=standoff + APPROACH_TIGHT_SLACK)
+            if not route.ok:
+                route = plan_route(self.grid, start, cmd.goal, reach=standoff + APPROACH_REACH_SLACK)
             if not route.ok:   # seen through a gap the full margin shuts: squeeze through it
-                route = plan_squeeze(self.grid, (pose.x, pose.y), cmd.goal, reach=reach)
+                route = plan_squeeze(self.grid, start, cmd.goal, reach=standoff + APPROACH_REACH_SLACK)
             if not route.ok:
                 # no path yet: keep exploring, preferring frontiers near the sighting
                 approach.request_replan()
@@ -380,6 +390,16 @@ class MappedBehaviours:
             if fcmd.kind == "drive":
                 return fcmd
             if fcmd.kind == "reached":
+                return self._creep(job, pose, approach.goal, clearance, now)
+            if (fcmd.kind == "replan" and job.reactive_stops >= MAX_REACTIVE_STOPS
+                    and approach.goal is not None
+                    and math.hypot(approach.goal[0] - pose.x, approach.goal[1] - pose.y)
+                    <= kind_of(job.target, self.cfg).standoff + APPROACH_REACH_SLACK + CLOSING_REACH):
+                # stopped by the same obstacle on every try this near the target (the path ends
+                # inside the reactive check's range of the target's table): close in on it
+                # instead, which stops at that edge and ends reached or unreachable, never
+                # looping (seen in the simulator: 500 s of stop, replan, stop at a table's edge)
+                job.recover_until = now
                 return self._creep(job, pose, approach.goal, clearance, now)
             # a reactive stop, or no path in hand: plan again from the latest estimate
             approach.request_replan()
