@@ -364,16 +364,7 @@ class MappedBehaviours:
             # a centred sighting at the estimate makes the fresh approach plan to it now
             cmd = approach.update(now, pose, _at_estimate(now, confirmed))
         if cmd.kind == "plan":
-            standoff = kind_of(job.target, self.cfg).standoff
-            start = (pose.x, pose.y)
-            # first a path ending where the last creep can finish (the target's own side of its
-            # table), then one ending anywhere near: the nearest cell within the loose reach is
-            # often across the table, where the creep stops at the edge out of the arm's reach
-            route = plan_route(self.grid, start, cmd.goal, reach=standoff + APPROACH_TIGHT_SLACK)
-            if not route.ok:
-                route = plan_route(self.grid, start, cmd.goal, reach=standoff + APPROACH_REACH_SLACK)
-            if not route.ok:   # seen through a gap the full margin shuts: squeeze through it
-                route = plan_squeeze(self.grid, start, cmd.goal, reach=standoff + APPROACH_REACH_SLACK)
+            route = self._approach_route((pose.x, pose.y), cmd.goal, kind_of(job.target, self.cfg).standoff)
             if not route.ok:
                 # no path yet: keep exploring, preferring frontiers near the sighting
                 approach.request_replan()
@@ -405,6 +396,19 @@ class MappedBehaviours:
             approach.request_replan()
             return stop("stop", fcmd.reason)
         return cmd
+
+    def _approach_route(self, start, goal, standoff: float):
+        """The path of an approach: first one ending where the last creep can finish (within the
+        standoff plus ``APPROACH_TIGHT_SLACK``: the target's own side of its table), then one ending
+        anywhere near — the nearest cell within the loose reach is often across the table, where
+        the creep stops at the edge out of the arm's reach — then a squeeze through a gap the full
+        margin shuts (seen through it)."""
+        route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK)
+        if not route.ok:
+            route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_REACH_SLACK)
+        if not route.ok:
+            route = plan_squeeze(self.grid, start, goal, reach=standoff + APPROACH_REACH_SLACK)
+        return route
 
     def _detouring(self, pose: Pose2D, target, frame: RGBDFrame) -> bool:
         """Whether the path in hand first leads off the target's bearing by more than the
