@@ -399,11 +399,14 @@ class MappedBehaviours:
 
     def _approach_route(self, start, goal, standoff: float):
         """The path of an approach: first one ending where the last creep can finish (within the
-        standoff plus ``APPROACH_TIGHT_SLACK``: the target's own side of its table), then one ending
+        standoff plus ``APPROACH_TIGHT_SLACK``: the target's own side of its table), over mapped
+        floor or else across unknown floor at a cost (the reactive check guards), then one ending
         anywhere near — the nearest cell within the loose reach is often across the table, where
         the creep stops at the edge out of the arm's reach — then a squeeze through a gap the full
         margin shuts (seen through it)."""
         route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK)
+        if not route.ok:      # the target's side not mapped yet: across unknown floor at a cost
+            route = plan_crossing(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK)
         if not route.ok:
             route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_REACH_SLACK)
         if not route.ok:
