@@ -40,8 +40,8 @@ CREEP_SPEED = 0.08
 #: too near to be mapped (rays start at navigation.ray_min), comes into mapping range
 BACKUP_SPEED = -0.1
 BACKUP_TIME = 2.0
-#: a backward step needs floor the footprint swept (and no obstacle) this far (m) past the robot's
-#: clearance radius, straight behind and at these angles (rad) either side of straight behind
+#: a backward step needs no mapped obstacle this far (m) past the robot's clearance radius,
+#: straight behind and at these angles (rad) either side of straight behind
 BACKUP_LOOK = 0.03
 BACKUP_ARC = (0.0, math.radians(40.0), -math.radians(40.0))
 #: reactive stops on the way to one frontier before it is blacklisted
@@ -444,21 +444,24 @@ class MappedBehaviours:
         return cmd
 
     def _backing(self, job: Job, pose: Pose2D, now: float) -> Command | None:
-        """A recovery's backward step, or None (the recovery ends: replan from here) when the floor
-        just behind the robot is not floor it has driven over, or is an obstacle on the map.
+        """A recovery's backward step, or None (the recovery ends: replan from here) when the map
+        shows an obstacle just behind the robot.
 
-        The camera looks ahead only, so behind the robot is known only where its footprint has
-        been. A blind backup once drove the base into a chair leg after a reactive stop, where it
-        stuck with its wheels spinning (simulator, random seed 17)."""
+        The camera looks ahead only, so what is behind is known only from the map (a chair leg
+        passed on the way in): a blind backup once drove the base into one after a reactive stop,
+        where it stuck with its wheels spinning (simulator, random seed 17). Unknown floor behind
+        does not stop it: refusing that too left the robot stopping and replanning in place at
+        every reactive stop (the backup is what breaks that loop; measured: 3 of the first 4
+        bench worlds timed out)."""
         grid = self.grid
         reach = self.cfg.robot_radius + BACKUP_LOOK
         occupied = grid.occupied()
         for off in BACKUP_ARC:
             heading = pose.theta + math.pi + off
             r, c = grid.world_to_cell(pose.x + reach * math.cos(heading), pose.y + reach * math.sin(heading))
-            if not grid.in_bounds(r, c) or not grid.swept[r, c] or occupied[r, c]:
+            if grid.in_bounds(r, c) and occupied[r, c] and not grid.swept[r, c]:
                 job.recover_until = now
-                note = "not backing up: the floor behind is not known free; replanning from here"
+                note = "not backing up: the map shows an obstacle just behind; replanning from here"
                 if not job.history or job.history[-1] != note:
                     job.history.append(note)
                 return None

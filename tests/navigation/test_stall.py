@@ -61,8 +61,6 @@ def test_a_wheel_slip_seen_by_the_localiser_backs_the_robot_away_once_per_slip(t
         return Localised(out.pose, out.rays, out.rebuilt, next(slips))
 
     nav.localisation.localise = localise
-    for k in range(8):                               # it came from behind: that floor is known free
-        nav.grid.mark_swept(-0.4 + 0.05 * k, 0.0)
     nav.goto(1.5, 0.0)
     fr = frame(Scene([]), robot.pose)
     nav.cycle(fr)
@@ -76,9 +74,10 @@ def test_a_wheel_slip_seen_by_the_localiser_backs_the_robot_away_once_per_slip(t
     assert robot.drives[-1] == (BACKUP_SPEED, 0.0) and nav._job.reactive_stops == 1
 
 
-def test_a_recovery_never_backs_blind_onto_floor_the_robot_has_not_driven(tmp_path):
-    """The camera looks ahead: behind the robot is known only where its footprint has been. With
-    nothing swept behind it, a stall's recovery replans from where the robot stands instead."""
+def test_a_recovery_does_not_back_into_an_obstacle_the_map_shows_behind(tmp_path):
+    """The camera looks ahead: what is behind the robot is known only from the map (a chair leg
+    passed on the way in). With one there, a stall's recovery replans from where the robot stands;
+    over unknown floor it backs up as always (the backup breaks the stop-replan-stop loop)."""
     from fetchd.navigation.job import Job
     from fetchd.navigation.mapped import BACKUP_SPEED
 
@@ -86,17 +85,11 @@ def test_a_recovery_never_backs_blind_onto_floor_the_robot_has_not_driven(tmp_pa
 
     nav, robot, _ = stub_navigator(tmp_path, grid_size=160)
     here = Pose2D(0.0, 0.0, 0.0)
-    nav.grid.mark_swept(0.0, 0.0)
     job = Job("goto", "mapped", goal=(1.5, 0.0), phase="follow")
     nav._stalled(job, 10.0)
-    assert nav._backing(job, here, 10.0) is None and job.recover_until == 10.0
-    assert "not backing up" in job.history[-1]
-    for k in range(8):
-        nav.grid.mark_swept(-0.4 + 0.05 * k, 0.0)
-    nav._stalled(job, 20.0)
-    cmd = nav._backing(job, here, 20.0)
-    assert cmd is not None and cmd.linear == BACKUP_SPEED and job.recover_until > 20.0
-    # an obstacle on the map just behind (a chair leg seen on the way in) stops it too
-    r, c = nav.grid.world_to_cell(-0.22, 0.0)
+    cmd = nav._backing(job, here, 10.0)
+    assert cmd is not None and cmd.linear == BACKUP_SPEED and job.recover_until > 10.0
+    r, c = nav.grid.world_to_cell(-0.23, 0.0)
     nav.grid.log_odds[r, c] = 3.0
-    assert nav._backing(job, here, 20.0) is None
+    assert nav._backing(job, here, 10.0) is None and job.recover_until == 10.0
+    assert "obstacle just behind" in job.history[-1]
