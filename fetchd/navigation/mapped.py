@@ -382,16 +382,6 @@ class MappedBehaviours:
                 return fcmd
             if fcmd.kind == "reached":
                 return self._creep(job, pose, approach.goal, clearance, now)
-            if (fcmd.kind == "replan" and job.reactive_stops >= MAX_REACTIVE_STOPS
-                    and approach.goal is not None
-                    and math.hypot(approach.goal[0] - pose.x, approach.goal[1] - pose.y)
-                    <= kind_of(job.target, self.cfg).standoff + APPROACH_REACH_SLACK + CLOSING_REACH):
-                # stopped by the same obstacle on every try this near the target (the path ends
-                # inside the reactive check's range of the target's table): close in on it
-                # instead, which stops at that edge and ends reached or unreachable, never
-                # looping (seen in the simulator: 500 s of stop, replan, stop at a table's edge)
-                job.recover_until = now
-                return self._creep(job, pose, approach.goal, clearance, now)
             # a reactive stop, or no path in hand: plan again from the latest estimate
             approach.request_replan()
             return stop("stop", fcmd.reason)
