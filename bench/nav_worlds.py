@@ -9,7 +9,8 @@ the base further off, stopped where the arm can pick it after a turn in place), 
 that on truth too (within 0.3 m of where it started). Every episode reports the
 localisation's absolute trajectory error against truth (RMSE and max), with the
 odometry-only error beside it and the odometry calibration learnt (distance scale /
-heading drift in degrees per metre; the drift knobs' truth is 0.971 / -1.9), and a failed search the unknown floor it left
+heading drift in degrees per metre; the drift knobs' truth is 0.971 / -1.9), the keyframes it
+held as wheel slips (the base wedged, its wheels turning), and a failed search the unknown floor it left
 inside the mapped hull. Mapped and vision mode are each other's peer in the same run; the
 realism knobs (camera latency, misregistration, odometry drift) run as a
 second condition. Detection is the simulator's ground truth unless ``--model``
@@ -92,7 +93,7 @@ def main() -> int:
                 tasks.append((seed, mode, knobs, over))
     print(f"{'seed':>4} {'mode':7} {'knobs':5} {'target':10} {'result':8} {'cause':11} {'truth m':>7} "
           f"{'sim s':>7} {'wall s':>7} {'driven m':>8} {'ATE m':>11} {'odom m':>11} {'home m':>7} "
-          f"{'unk m2':>6} {'loc ms':>9} {'calib':>11}  reason", flush=True)
+          f"{'unk m2':>6} {'loc ms':>9} {'calib':>11} {'slips':>5}  reason", flush=True)
     rows = []
     for (seed, mode, knobs, _), ep in zip(tasks, _episodes(tasks, args)):
         ok = ep.result == "reached" and (ep.truth_distance <= 0.35 + 1e-9 or ep.arm_reach)
@@ -104,7 +105,7 @@ def main() -> int:
               f"{ep.cause or '-':11} {ep.truth_distance:7.2f} {ep.sim_time:7.1f} {ep.wall_time:7.1f} "
               f"{ep.driven:8.2f} {ep.ate_rmse:5.2f}/{ep.ate_max:5.2f} {ep.odom_rmse:5.2f}/{ep.odom_max:5.2f} "
               f"{ep.home_truth_distance:7.2f} {(ep.unknown_m2 if not ok else float('nan')):6.1f} "
-              f"{_kf_ms(loc, 'p50'):4.1f}/{_kf_ms(loc, 'p95'):4.1f} {_calibration(loc):>11}  "
+              f"{_kf_ms(loc, 'p50'):4.1f}/{_kf_ms(loc, 'p95'):4.1f} {_calibration(loc):>11} {loc.get('slips', 0):5d}  "
               f"{ep.reason[:60]}{'' if not ok or home_ok else ' | home: ' + str(ep.home)}"
               f"{'  map ' + ep.map if ep.map and not home_ok else ''}", flush=True)
         if not home_ok and args.notes:
