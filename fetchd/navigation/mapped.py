@@ -391,9 +391,11 @@ class MappedBehaviours:
         """The path of an approach: first one ending where the last creep can finish (within the
         standoff plus ``APPROACH_TIGHT_SLACK``: the target's own side of its table), over mapped
         floor or else across unknown floor at a cost (the reactive check guards), then one ending
-        anywhere near — the nearest cell within the loose reach is often across the table, where
-        the creep stops at the edge out of the arm's reach — then a squeeze through a gap the full
-        margin shuts (seen through it)."""
+        anywhere near — with the target's side not mapped yet, the known floor nearest the target
+        within the loose reach is across its table, where the creep stops at the edge out of the
+        arm's reach — then a squeeze through a gap the full margin shuts (seen through it). The
+        planner's goal is the free cell nearest the target within the reach, so the first plan is
+        the old one whenever that cell is near enough."""
         route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK)
         if not route.ok:      # the target's side not mapped yet: across unknown floor at a cost
             route = plan_crossing(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK)

@@ -28,6 +28,8 @@ def _room_with_a_table(nav, depth: float = 0.5):
 
 
 def test_the_path_goes_round_the_table_to_the_floor_nearest_the_target(tmp_path):
+    """The mapped case (the planner's goal is the free cell nearest the target): a spec, which the
+    loose reach alone also meets; the next test is the one the unknown-floor fallback decides."""
     nav, _, _ = stub_navigator(tmp_path, grid_size=160)
     target = _room_with_a_table(nav)
     route = nav._approach_route((-0.5, 0.0), target, 0.35)
