@@ -29,12 +29,14 @@ from ..drivers.types import Pose2D
 from .se2 import transform_points
 
 
-def overlap(reference: np.ndarray, points: np.ndarray, pose: Pose2D, distance: float) -> float:
+def overlap(reference: np.ndarray | cKDTree, points: np.ndarray, pose: Pose2D, distance: float) -> float:
     """The fraction of ``points`` (their own frame, placed at ``pose`` in the reference's frame) lying
-    within ``distance`` of a ``reference`` point; 0 for empty input."""
-    if len(reference) == 0 or len(points) == 0:
+    within ``distance`` of a ``reference`` point (an array, or its k-d tree when asked more than
+    once); 0 for empty input."""
+    tree = reference if isinstance(reference, cKDTree) else cKDTree(np.asarray(reference).reshape(-1, 2))
+    if tree.n == 0 or len(points) == 0:
         return 0.0
-    d, _ = cKDTree(reference).query(transform_points(pose, points), distance_upper_bound=distance)
+    d, _ = tree.query(transform_points(pose, points), distance_upper_bound=distance)
     return float(np.mean(d <= distance))
 
 
@@ -55,8 +57,9 @@ def stood_still(last_scan: np.ndarray, scan: np.ndarray, step: Pose2D, *, distan
     ``min_overlap <= 0`` turns the test off; scans under ``min_points`` are not judged."""
     if min_overlap <= 0.0 or len(scan) < min_points or len(last_scan) < min_points:
         return Stillness(0.0, 0.0, False)
-    rest = overlap(last_scan, scan, Pose2D(), distance)
+    tree = cKDTree(last_scan)
+    rest = overlap(tree, scan, Pose2D(), distance)
     if rest < min_overlap:
         return Stillness(rest, 0.0, False)
-    moved = overlap(last_scan, scan, step, distance)
+    moved = overlap(tree, scan, step, distance)
     return Stillness(rest, moved, rest - moved >= margin)

@@ -396,11 +396,12 @@ class MappedBehaviours:
         arm's reach — then a squeeze through a gap the full margin shuts (seen through it). The
         planner's goal is the free cell nearest the target within the reach, so the first plan is
         the old one whenever that cell is near enough."""
-        route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK)
+        blocked = ~traversable(self.grid)          # the inflation once, for both plans on mapped floor
+        route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK, blocked=blocked)
         if not route.ok:      # the target's side not mapped yet: across unknown floor at a cost
             route = plan_crossing(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK)
         if not route.ok:
-            route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_REACH_SLACK)
+            route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_REACH_SLACK, blocked=blocked)
         if not route.ok:
             route = plan_squeeze(self.grid, start, goal, reach=standoff + APPROACH_REACH_SLACK)
         return route
