@@ -78,6 +78,16 @@ def one_of(*allowed: str):
     return check
 
 
+def auto_or(check_value: Callable[[Any], str | None]):
+    """The string 'auto' (the code chooses, e.g. from the image size), or a value ``check_value`` takes."""
+    def check(v: Any) -> str | None:
+        if v == "auto":
+            return None
+        problem = check_value(v)
+        return None if problem is None else f"{problem}, or 'auto'"
+    return check
+
+
 def string(allow_empty: bool = True):
     def check(v: Any) -> str | None:
         if not isinstance(v, str):
@@ -263,9 +273,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
                         "the simulator's bins carry 0.173 m tags)"),
         "destinations": Field([], tag_destinations, "tag ids as named destinations, e.g. "
                               "[{id = 2, name = \"banana bin\"}]; a command may name the bin or say 'tag:2'"),
-        "decimate": Field(2.0, number(1.0, 8.0), "quad decimation: find tags in an image this many times smaller, "
-                          "then refine corners at full resolution; at 640x480 2 takes ~11 ms and reads 0.173 m tags "
-                          "to ~6 m, 1 takes ~45 ms and reaches ~8 m"),
+        "decimate": Field("auto", auto_or(number(1.0, 8.0)), "quad decimation: find tags in an image this many "
+                          "times smaller, then refine corners at full resolution; 'auto' decimates each image to about "
+                          "320 px wide (1 at 320x240, 2 at 640x480), so a low-resolution camera keeps its range; at "
+                          "640x480 2 takes ~11 ms and reads 0.173 m tags to ~6 m, 1 takes ~45 ms and reaches ~8 m"),
         "threads": Field(1, integer(1, 16), "threads the tag detector uses"),
     },
     "faces": {

@@ -200,6 +200,10 @@ def _disarm_detectors() -> None:
 atexit.register(_disarm_detectors)
 
 
+#: 'auto' decimation finds quads in an image about this wide (px): see TagDetector.decimation_for
+AUTO_DECIMATED_WIDTH = 320
+
+
 def _shared_detector(module, family: str, threads: int, decimate: float):
     key = (family, threads, decimate)
     with _DETECTORS_LOCK:
@@ -226,7 +230,7 @@ class TagDetector:
 
     def __init__(self, family: str = "tag36h11", size_m: float = 0.173, *,
                  destinations: Destinations | None = None, threads: int = 1,
-                 decimate: float = 2.0, min_margin: float = 20.0) -> None:
+                 decimate: float | str = "auto", min_margin: float = 20.0) -> None:
         if family not in FAMILY_SIZES:
             raise ValueError(f"unknown tag family {family!r}; known: {', '.join(FAMILY_SIZES)}")
         if not size_m > 0:
@@ -242,7 +246,11 @@ class TagDetector:
         self.destinations = destinations or Destinations(family=family)
         # a low decision margin is how tag-like clutter (a chequered shirt) decodes; drop it
         self.min_margin = float(min_margin)
-        self._det = _shared_detector(pupil_apriltags, family, int(threads), float(decimate))
+        if decimate != "auto" and not (isinstance(decimate, (int, float)) and decimate >= 1.0):
+            raise ValueError(f"tag decimation must be a number >= 1 or 'auto', got {decimate!r}")
+        self.decimate = decimate
+        self._module, self._threads = pupil_apriltags, int(threads)
+        self._dets: dict[float, _LockedDetector] = {}
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> "TagDetector":
@@ -260,8 +268,8 @@ class TagDetector:
         """
         gray = _to_gray(image)
         params = (intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy)
-        raw = self._det.detect(gray, estimate_tag_pose=True, camera_params=params,
-                               tag_size=self.size_m)
+        raw = self._detector_for(gray.shape[1]).detect(gray, estimate_tag_pose=True, camera_params=params,
+                                                       tag_size=self.size_m)
         world_from_cam = None
         if camera_pose is not None and base_pose is not None:
             world_from_cam = camera_to_world(camera_pose, base_pose)
@@ -281,6 +289,27 @@ class TagDetector:
                 world_from_tag=None if world_from_cam is None else world_from_cam @ cam_from_tag,
                 destination=self.destinations.name_of(int(d.tag_id)), stamp=stamp))
         return sorted(out, key=lambda t: t.tag_id)
+
+    def decimation_for(self, width: int) -> float:
+        """The quad decimation for an image ``width`` px wide.
+
+        Why 'auto' scales with the image: decimation trades range for time, and
+        a tag is found only while its cells span enough pixels of the
+        *decimated* image. Measured in the simulator (0.173 m tag, head at
+        -0.35 rad): at 320x240, decimation 2 found it out to 4 m head-on and
+        2.5 m at 50° off its normal, decimation 1 out to 5 m and 3.5 m, for
+        ~11 ms a frame instead of ~3 ms — what 640x480 at decimation 2 costs
+        and reaches. So 'auto' decimates every image to about 320 px wide.
+        """
+        if self.decimate != "auto":
+            return float(self.decimate)
+        return float(max(1, round(width / AUTO_DECIMATED_WIDTH)))
+
+    def _detector_for(self, width: int) -> "_LockedDetector":
+        d = self.decimation_for(width)
+        if d not in self._dets:
+            self._dets[d] = _shared_detector(self._module, self.family, self._threads, d)
+        return self._dets[d]
 
     def detect_frame(self, frame: RGBDFrame, poses: PoseSource) -> list[TagDetection]:
         """Tags in a frame, placed in the world with the base's pose at the frame's stamp.

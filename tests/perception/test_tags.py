@@ -47,15 +47,15 @@ def _yaw_pitch(yaw: float, pitch: float) -> np.ndarray:
     return ry @ rx
 
 
-def _background(seed: int = 3) -> np.ndarray:
+def _background(seed: int = 3, intr: Intrinsics = INTR) -> np.ndarray:
     rng = np.random.default_rng(seed)
-    yy, xx = np.mgrid[0:INTR.height, 0:INTR.width]
+    yy, xx = np.mgrid[0:intr.height, 0:intr.width]
     base = 90 + 60 * np.sin(xx / 37.0) * np.cos(yy / 53.0)
     img = np.clip(base + rng.normal(0, 6, base.shape), 0, 255).astype(np.uint8)
     return np.dstack([img, (img * 0.9).astype(np.uint8), (img * 0.8).astype(np.uint8)])
 
 
-def _paste(scene: np.ndarray, tag_id: int, cam_from_tag: np.ndarray) -> None:
+def _paste(scene: np.ndarray, tag_id: int, cam_from_tag: np.ndarray, intr: Intrinsics = INTR) -> None:
     """Draw the tag (tag frame: x right, y down, z into the tag) at ``cam_from_tag``."""
     marker = _marker(tag_id)
     side_px = marker.shape[0]
@@ -65,11 +65,11 @@ def _paste(scene: np.ndarray, tag_id: int, cam_from_tag: np.ndarray) -> None:
                       [-0.5, side_px - 0.5]])
     plate = np.array([[-half_plate, -half_plate, 0], [half_plate, -half_plate, 0],
                       [half_plate, half_plate, 0], [-half_plate, half_plate, 0]])
-    u, v, _ = g.project(g.transform_points(cam_from_tag, plate), INTR)
+    u, v, _ = g.project(g.transform_points(cam_from_tag, plate), intr)
     h = cv2.getPerspectiveTransform(src, np.float32(np.stack([u, v], 1)))
-    warped = cv2.warpPerspective(marker, h, (INTR.width, INTR.height), flags=cv2.INTER_AREA,
+    warped = cv2.warpPerspective(marker, h, (intr.width, intr.height), flags=cv2.INTER_AREA,
                                  borderValue=0)
-    mask = cv2.warpPerspective(np.full_like(marker, 255), h, (INTR.width, INTR.height),
+    mask = cv2.warpPerspective(np.full_like(marker, 255), h, (intr.width, intr.height),
                                flags=cv2.INTER_NEAREST, borderValue=0) > 0
     scene[mask] = warped[mask][:, None]
 
@@ -140,6 +140,25 @@ def test_world_pose_through_camera_pose_and_pose_buffer(detector):
 def test_no_tags_in_an_empty_scene(detector):
     assert detector.detect(_background(), INTR) == []
     assert detector.detect(cv2.cvtColor(_background(), cv2.COLOR_RGB2GRAY), INTR) == []
+
+
+def test_auto_decimation_keeps_a_low_resolution_camera_s_range():
+    """'auto' decimates each image to about 320 px wide: a 320x240 camera is searched at full
+    resolution, so a tag 4.5 m away, 30° off its normal (a 14 px black square), is still found,
+    where the fixed decimation 2 that suits 640x480 loses it beyond 3 m."""
+    small = Intrinsics(320, 240, 307.0, 307.0, 159.5, 119.5)
+    auto, fixed = TagDetector(decimate="auto"), TagDetector(decimate=2.0)
+    assert (auto.decimation_for(320), auto.decimation_for(640), auto.decimation_for(1280)) == (1.0, 2.0, 4.0)
+    assert fixed.decimation_for(320) == 2.0
+    for dist, fixed_finds in ((3.0, True), (4.5, False)):
+        scene = _background(intr=small)
+        _paste(scene, 2, _tf(_yaw_pitch(math.radians(30), 0.0), (0.2, 0.1, dist)), small)
+        assert [t.tag_id for t in auto.detect(scene, small)] == [2], dist
+        assert bool(fixed.detect(scene, small)) is fixed_finds, dist
+    with pytest.raises(ValueError, match="'auto'"):
+        TagDetector(decimate=0.5)
+    with pytest.raises(ConfigError, match="tags.decimate.*'auto'"):
+        config_mod.load(overrides={"tags": {"decimate": "fast"}})
 
 
 def test_resolve_destination_by_name_or_tag_with_a_clear_error():
@@ -213,7 +232,9 @@ def test_the_shared_detectors_are_disarmed_at_exit():
     clean run. At exit our handler clears the pointer, so __del__ does nothing."""
     import subprocess
     import sys
-    code = ("import atexit; from fetchd.perception.tags import TagDetector, _DETECTORS; TagDetector(); "
+    code = ("import atexit; import numpy as np; from fetchd.drivers.types import Intrinsics; "
+            "from fetchd.perception.tags import TagDetector, _DETECTORS; "
+            "TagDetector().detect(np.zeros((48, 64), np.uint8), Intrinsics(64, 48, 60.0, 60.0, 31.5, 23.5)); "
             "atexit._run_exitfuncs(); "
             "print(all(d.tag_detector_ptr is None for d, _ in _DETECTORS.values()) and len(_DETECTORS) > 0)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
