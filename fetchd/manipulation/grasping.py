@@ -1,4 +1,4 @@
-"""The grasp job's phases: look, plan, reposition, pre-grasp, descend, close, lift, carry, verify.
+"""The grasp job's phases: look, plan, reposition, pre-grasp, descend, close, lift, carry, verify, tuck.
 
 A mixin of :class:`~.manipulator.Manipulator` (which owns the robot, the
 settings and the job), one method per phase, each called once per camera
@@ -399,13 +399,46 @@ class GraspPhases:
                             "support_z": job.plan.support.height_at(job.plan.x, job.plan.y),
                             "grasp_z": job.plan.z, "aperture": gripper.aperture,
                             "close_target": job.close_target}
-            job.phase = "done"
-            self._finish(Result.HELD, None, verdict.reason, verdict=verdict.to_dict())
+            tuck = self._tuck_pose(job)
+            if tuck is None:
+                self._held(job)
+                return
+            self.enter(job, "tuck", "lowering the held object to the carry pose inside the footprint")
+            job.move = ArmMove("tuck", (tuck,), aperture=job.close_target, settle_gripper=True)
             return
         cause = Cause.NOT_HELD if verdict.result is Verdict.NOT_HELD else Cause.UNCERTAIN
         self._fail_attempt(job, cause, verdict.reason, retry=True)
 
-    # -- failing one attempt -------------------------------------------------------------
+    def _held(self, job: ManipJob) -> None:
+        job.phase = "done"
+        self._finish(Result.HELD, None, job.verdict.reason, verdict=job.verdict.to_dict())
+
+    def _tuck_pose(self, job: ManipJob) -> dict | None:
+        """The standard carry pose, when the job carried the object higher (taken from a table),
+        else None.
+
+        Why: the raised carry holds the hand 0.22 m out to the side at half a metre up — past
+        the 0.175 m body and the planner's 0.2 m radius, at the height of table tops and chair
+        backs. Driving like that, the hand caught a table edge and a door frame and turned the
+        base 60° and 110° against its wheels in the simulator (pybullet contact points of the
+        gripper link), which broke the map on every trip to a bin or a person. The raised pose
+        is needed only to lift the object clear of its table; beside the body it is lowered."""
+        standard = named_pose(self.description, "carry", self.cfg.carry_height)
+        raised = self._carry_pose(job)
+        if all(abs(raised[k] - standard[k]) < 1e-6 for k in standard):
+            return None
+        return standard
+
+    def _phase_tuck(self, job, frame, detections, now) -> None:
+        self._keep_grip(job)
+        progress = self.run_move(job, now)
+        if progress is Progress.DONE:
+            self._held(job)
+        elif progress is not Progress.MOVING:
+            # the object is verified in the hand: a tuck that stopped short leaves it held higher
+            log.warning("manipulation: the tuck to the carry pose stopped (%s); carrying it where it is",
+                        progress.value)
+            self._held(job)
     def _fail_attempt(self, job: ManipJob, cause: Cause, reason: str, *, retry: bool) -> None:
         """Record the attempt; re-grasp if allowed and attempts remain, else end the job.
 
@@ -449,7 +482,7 @@ class GraspPhases:
     def _maybe_in_hand(self, job: ManipJob) -> bool:
         verdict = job.verdict
         if verdict is None:
-            return job.phase in ("lift", "carry", "verify_place", "verify_fingers")
+            return job.phase in ("lift", "carry", "verify_place", "verify_fingers", "tuck")
         aperture = next((sig for sig in verdict.signals if sig.kind == "aperture"), None)
         return aperture is None or aperture.vote is not Vote.NOT_HELD
 

@@ -10,7 +10,8 @@ Jobs and their phases:
   → ``plan`` (PLAN_GRASP on a fresh detection) → ``pre_grasp`` (open, go
   ``pregrasp_height`` above) → ``descend`` (straight line) → ``close`` →
   ``lift`` → ``carry`` → ``verify_place`` (the old place in the depth image)
-  → ``verify_fingers`` (the head looks at the gripper) → held; on a
+  → ``verify_fingers`` (the head looks at the gripper) → ``tuck`` (down to
+  the standard carry pose, when the object came from a table) → held; on a
   verdict other than held: ``reopen`` → ``retreat`` → ``look`` again, up to
   ``max_attempts``; an out-of-reach plan goes through ``reposition`` (turn
   and creep the base) first;

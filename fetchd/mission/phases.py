@@ -64,6 +64,7 @@ MANIP_PHASES: dict[str, Phase | None] = {
     "carry": Phase.VERIFY_GRASP,
     "verify_place": Phase.VERIFY_GRASP,
     "verify_fingers": Phase.VERIFY_GRASP,
+    "tuck": Phase.VERIFY_GRASP,
     "put_back": None,
     "reopen": None,
     "retreat": None,

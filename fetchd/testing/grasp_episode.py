@@ -39,6 +39,7 @@ class GraspEpisode:
     plan_ms: list[float] = field(default_factory=list)
     picture: str | None = None
     events: list[dict] = field(default_factory=list)
+    final_joints: dict = field(default_factory=dict)   #: the arm's measured joints after the carry check
 
     @property
     def success(self) -> bool:
@@ -92,6 +93,7 @@ def run_grasp_episode(target: str, job: str = "pick", overrides: Mapping[str, An
         while clock.now() < end and time.monotonic() - t0 < wall_timeout + 60:
             time.sleep(0.05)   # the lockstep clock runs on the daemon's threads; we only watch it
         final = truth.to_dict()
+        joints = daemon.manipulator.readings()[0].as_dict()
     finally:
         daemon.shutdown()
     ev = results[0] if results else {"result": "timeout", "cause": "timeout", "reason": "no result"}
@@ -105,4 +107,4 @@ def run_grasp_episode(target: str, job: str = "pick", overrides: Mapping[str, An
     plan_ms = [a["plan"]["timing"]["total_ms"] for a in ev.get("attempts", []) if a.get("plan")]
     return GraspEpisode(target, job, ev["result"], ev.get("cause"), ev.get("reason", ""),
                         len(ev.get("attempts", [])), held, rise, float(ev.get("sim_time", float("nan"))),
-                        time.monotonic() - t0, plan_ms, ev.get("picture"), events)
+                        time.monotonic() - t0, plan_ms, ev.get("picture"), events, joints)

@@ -5,6 +5,7 @@ compared with the truth it never reads: the banana is at least 5 cm above where
 it started and still between both fingers after 3 s of carry.
 """
 
+import math
 from pathlib import Path
 
 import pytest
@@ -71,3 +72,20 @@ def test_pick_then_place_the_banana_on_the_floor_beside_the_robot():
     assert final["held"] is None
     assert banana["z"] < 0.03                          # resting on the floor again
     assert daemon.manipulator.holding is None
+
+
+def test_an_object_taken_from_a_table_is_carried_inside_the_footprint():
+    """Lifted clear of its table the object is held high and out to the side; once verified it is
+    lowered to the standard carry pose, so the hand rides inside the body's footprint (the raised
+    hand caught table edges and door frames and spun the base while it drove)."""
+    from fetchd.description import DEFAULT
+    from fetchd.description.kinematics import gripper_pose
+
+    ep = run_grasp_episode("banana", "pick", overrides={"sim": {"world": "grasp-trial", "seed": 3,
+                                                                "trial_surface": "table", "trial_clutter": "no"}})
+    assert ep.result == "held", f"{ep.cause}: {ep.reason}"
+    assert ep.truth_held, "the manipulator said held; sim truth says the banana is not in the hand"
+    phases = [e["phase"] for e in ep.events if e.get("state") == "progress"]
+    assert phases.index("verify_fingers") < phases.index("tuck")      # verified where it was lifted to
+    hand = gripper_pose(DEFAULT.arm, ep.final_joints)[:3, 3]
+    assert math.hypot(hand[0], hand[1]) < DEFAULT.base.footprint_radius, hand
