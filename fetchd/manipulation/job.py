@@ -16,7 +16,8 @@ Jobs and their phases:
   ``max_attempts``; an out-of-reach plan goes through ``reposition`` (turn
   and creep the base) first;
 * ``pick`` — ``approach`` (navigation's search and approach) then ``grasp``'s;
-* ``place`` — ``place_above`` → ``place_lower`` → ``place_open`` →
+* ``place`` — (``place_look``: the head on a bin's stale sighting until its
+  tag is seen again) → ``place_above`` → ``place_lower`` → ``place_open`` →
   ``place_retreat`` → placed (fingers that opened short are judged after the
   retreat); ``release`` — ``place_open`` where the arm is (opened once more
   if the fingers stopped short);
@@ -74,6 +75,7 @@ class ManipJob:
     nav_before: Any = None                      # navigator.last_result when pick's approach began
     # -- place
     place_point: tuple[float, float, float] | None = None       # grasp point above the surface, base frame
+    place_target: str | None = None             # the bin's tag (``tag:N``) a place looks for again first
     opens: int = 0                              # gripper opens of this place or release
     released: bool = False                      # the open reached the open width (else judged after the retreat)
     open_short: float | None = None             # where the fingers stopped when they opened short, m

@@ -42,6 +42,7 @@ from ..targets import Target, TargetError
 from .grasping import GraspPhases
 from .ik import TopDownIK
 from .job import ManipJob
+from .looking import head_pan_towards, look_tilt
 from .motion import MoveRunner, Progress
 from .outcome import Attempt, Cause, ManipOutcome, Result
 from .params import GraspSettings
@@ -110,6 +111,15 @@ class Manipulator(GraspPhases, PlacePhases):
         if self.holding is None:
             raise ManipulationError("place: the gripper holds nothing (grasp or pick first)")
         self.ensure_still_held("place")
+        seen_at = self.stale_bin(target)
+        if seen_at is not None:
+            job = ManipJob("place", phase="place_look", place_target=str(Target.parse(target)))
+            status = self._begin(job)          # refused here on an e-stop or fault, before the head moves
+            pan = head_pan_towards(self.description, seen_at)
+            self.robot.move_head(pan, look_tilt(self.description, seen_at, pan), None, source="manipulation")
+            log.info("manipulation: place into the bin behind %s: looking where it was last seen, "
+                     "(%.2f, %.2f) in the base frame", target, seen_at[0], seen_at[1])
+            return status
         job = ManipJob("place", phase="place_above")
         job.place_point, job.line = self._place_plan(point, target)
         x, y, z = job.place_point

@@ -58,6 +58,8 @@ RELEASE_OPENS = 2
 
 #: a drop into a bin needs its tag seen within this long (s, daemon clock)
 BIN_SIGHTING_MAX_AGE = 5.0
+#: a drop whose tag was seen longer ago first looks where it was, for this long (s), to see it again
+BIN_LOOK_TIME = 4.0
 
 
 class PlaceError(FetchdError):
@@ -114,6 +116,42 @@ class PlacePhases:
                 return (x, y, zz), ()
         raise PlaceError(f"place: ({x:.3f}, {y:.3f}) is out of the arm's top-down reach at a height of "
                          f"{desired:.3f} m or up to 0.3 m below it; move the base nearer first")
+
+    def stale_bin(self, target) -> tuple[float, float, float] | None:
+        """Where (base frame) a bin's tag was last seen, when that was too long ago for a drop
+        (else None: seen lately, never seen, or no bin).
+
+        Why look again rather than refuse: an approach ends with the last centimetres crept on
+        the estimate, the head down at the bin's front, and the tag may have left the view a few
+        seconds before (in the simulator: reached, then refused "last seen 5.6 s ago", and a
+        whole second approach to a bin the robot stood at). Turning the head to the old sighting
+        shows the tag again from where the robot now stands; the drop then goes where it is now."""
+        if target is None:
+            return None
+        try:
+            tgt = Target.parse(target)
+        except TargetError:
+            return None
+        best = self.perception.best(str(tgt))
+        if best is None or self.clock.now() - float(best.last_stamp) <= BIN_SIGHTING_MAX_AGE:
+            return None
+        return world_to_base(self.robot.pose, best.position)
+
+    def _phase_place_look(self, job: ManipJob, frame, detections, now: float) -> None:
+        """The head on the bin's old sighting until perception sees its tag again (see :meth:`stale_bin`)."""
+        best = self.perception.best(job.place_target)
+        if best is not None and float(best.last_stamp) >= job.phase_started:
+            try:
+                job.place_point, job.line = self._place_plan(None, job.place_target)
+            except PlaceError as exc:
+                self._finish(Result.FAILED, Cause.OUT_OF_REACH, str(exc))
+                return
+            self.enter(job, "place_above", f"{job.place_target} in view again")
+            return
+        if now - job.phase_started > BIN_LOOK_TIME:
+            self._finish(Result.FAILED, Cause.NOT_FOUND,
+                         f"place: {job.place_target} is not in view after looking {BIN_LOOK_TIME:g} s where "
+                         "it was last seen; approach it again")
 
     def _bin_plan(self, target) -> tuple[tuple[float, float, float], tuple]:
         """A drop into the bin behind tag ``target``: its middle if the arm reaches it at the drop

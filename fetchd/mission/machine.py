@@ -282,6 +282,10 @@ def _restart(s: MissionState, now: float, out: list) -> MissionState:
     return _deliver(s, out)
 
 
+#: a place into a bin that fails so goes back to the bin: its tag not seen again, the bin out of reach
+BIN_AGAIN = frozenset({MC.NOT_FOUND, MC.OUT_OF_REACH})
+
+
 # -- recovery ------------------------------------------------------------------------------------
 def _approach_failed(s: MissionState, inp: I.NavResult, now: float, out: list) -> MissionState:
     """A navigation approach (object, person or bin) or the trip home failed."""
@@ -344,6 +348,10 @@ def _delivery_failed(s: MissionState, inp: I.ManipResult, now: float, out: list)
     if cause in MANIP_INTERRUPTED:
         return _pause(s, f"the delivery was stopped ({cause.value}): {inp.reason}", now, out,
                       estop=cause is MC.ESTOP)
+    if cause in BIN_AGAIN and s.stage is Stage.PLACING and _dest(s).kind == "tag":
+        # the bin's tag did not come back into view, or the bin is out of reach from here: as for a
+        # drop refused at the start, go back to the bin (while re-approaches remain)
+        return _reapproach_bin(s, inp.reason, now, out)
     mc = {MC.STILL_HELD: MissionCause.STILL_HELD, MC.TIMEOUT: MissionCause.TIMEOUT,
           MC.ERROR: MissionCause.ERROR}.get(cause, MissionCause.DELIVERY_FAILED)
     step_name = {Stage.PLACING: "place", Stage.POSING: "hand-over pose", Stage.RELEASING: "release"}.get(
@@ -351,6 +359,19 @@ def _delivery_failed(s: MissionState, inp: I.ManipResult, now: float, out: list)
     return _fail(s, mc, f"the {step_name} of {_what(s)} failed ({cause.value}): "
                         f"{inp.reason or 'no reason given'}", now, out, detail=cause.value,
                  say=f"I could not deliver {_what(s)}.")
+
+
+def _reapproach_bin(s: MissionState, reason: str | None, now: float, out: list) -> MissionState:
+    """Back to RETURN for another approach to the bin, while ``max_researches`` allows; else fail."""
+    why = reason or "the drop was refused"
+    if s.researches >= s.config.max_researches:
+        return _fail(s, MissionCause.DELIVERY_FAILED, f"the drop into the bin failed: {why}", now, out,
+                     say=f"I could not deliver {_what(s)}.")
+    s = dataclasses.replace(s, researches=s.researches + 1, timer_started=now)
+    _recovery(s, "reapproach", s.researches, now, f"the drop could not start: {why}", out)
+    out.append(A.Say("I need a better look at the bin; going back to it."))
+    s = _enter(s, Phase.RETURN, now, out, f"re-approaching the bin: {why}")
+    return _return(s, out)
 
 
 def _delivered(s: MissionState, now: float, out: list) -> MissionState:
@@ -449,15 +470,10 @@ def _on_refused_effect(s: MissionState, inp: I.EffectRefused, now: float, out: l
         s = dataclasses.replace(s, holding=False)
         return _fail(s, MissionCause.DROPPED, f"I dropped {_what(s)} on the way: {inp.reason}", now, out,
                      say=f"I dropped {_what(s)} on the way.")
-    if (s.phase is Phase.DELIVER and s.stage is Stage.PLACING and _dest(s).kind == "tag"
-            and s.researches < s.config.max_researches):
+    if s.phase is Phase.DELIVER and s.stage is Stage.PLACING and _dest(s).kind == "tag":
         # the drop needs the bin's tag in view and the bin in reach (placing refuses an old sighting,
         # since the map may have moved since): go back to the bin, which sights the tag again
-        s = dataclasses.replace(s, researches=s.researches + 1, timer_started=now)
-        _recovery(s, "reapproach", s.researches, now, f"the drop could not start: {inp.reason}", out)
-        out.append(A.Say("I need a better look at the bin; going back to it."))
-        s = _enter(s, Phase.RETURN, now, out, f"re-approaching the bin: {inp.reason or 'the drop was refused'}")
-        return _return(s, out)
+        return _reapproach_bin(s, inp.reason, now, out)
     return _fail(s, MissionCause.REFUSED, f"{s.phase.value}: the request could not start: "
                  f"{inp.reason or 'no reason given'}", now, out, say=f"I could not go on with {_what(s)}.")
 

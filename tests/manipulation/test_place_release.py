@@ -112,16 +112,37 @@ def test_a_bin_too_far_for_a_drop_above_its_rim_is_refused_with_the_reason(tmp_p
     assert rig.manip.holding is not None
 
 
-def test_a_bin_not_seen_lately_is_refused_and_nothing_moves(tmp_path):
+def test_a_bin_not_seen_lately_is_looked_for_where_it_was_and_not_dropped_into_blind(tmp_path):
     """The tag last seen 12 s ago: the map may have drifted since (a warped map once dropped a
-    banana 2.6 m from the bin and called it delivered). The drop needs the tag in view."""
+    banana 2.6 m from the bin and called it delivered), so the drop needs the tag in view. The
+    place turns the head to where the tag was seen; the tag not seen again there, it fails
+    ``not_found`` with the arm where it was and the object still held."""
     rig = _holding(tmp_path)
-    rig.manip.perception = TagPerception((0.25, 0.0, 0.15), rig.clock, age=12.0)
+    rig.manip.perception = TagPerception((0.25, 0.2, 0.15), rig.clock, age=12.0)
     before = rig.robot.drivers["arm"].joint_state().as_dict()
-    with pytest.raises(PlaceError, match=r"tag:0 was last seen 12.0 s ago; a drop needs it in view"):
-        rig.manip.place(target="tag:0")
+    rig.manip.place(target="tag:0")
+    assert rig.manip._job.phase == "place_look"
+    result = _run(rig)
+    assert result["result"] == "failed" and result["cause"] == "not_found", result
+    assert "not in view after looking" in result["reason"] and "approach it again" in result["reason"]
     assert rig.manip.holding is not None
     assert rig.robot.drivers["arm"].joint_state().as_dict() == before
+    pan = rig.robot.drivers["head"].state().pan
+    assert pan == pytest.approx(math.atan2(0.2, 0.25), abs=0.2)       # it looked towards the old sighting
+
+
+def test_a_bin_seen_again_from_the_look_gets_its_drop(tmp_path):
+    rig = _holding(tmp_path)
+    perception = rig.manip.perception = TagPerception((0.25, 0.0, 0.15), rig.clock, age=12.0)
+    rig.manip.place(target="tag:0")
+    rig.manip.ticker.tick(rig.clock.now())
+    assert rig.manip._job.phase == "place_look"
+    perception.age = 0.0                                   # the tag comes into view
+    result = _run(rig)
+    assert result["result"] == "placed", result
+    notes = [e.get("note") for e in rig.events if e.get("state") == "progress" and e.get("phase") == "place_above"]
+    assert notes == ["tag:0 in view again"]
+    assert rig.manip.holding is None
 
 
 def test_a_drop_into_the_bin_opens_and_retreats(tmp_path):

@@ -53,9 +53,28 @@ def test_a_drop_refused_for_an_old_tag_sighting_goes_back_to_the_bin_then_gives_
     run.feed(I.NavResult(run.seq, True, None, "reached the bin"))
     run.one(A.PlaceInBin)
     run.feed(I.EffectRefused(run.seq, "place: tag:2 was last seen 6.0 s ago"))
-    assert run.state.phase is Phase.FAILED and run.state.outcome.cause is MissionCause.REFUSED
+    assert run.state.phase is Phase.FAILED and run.state.outcome.cause is MissionCause.DELIVERY_FAILED
     assert "last seen 6.0 s ago" in run.state.outcome.reason
     assert run.phases() == ["LISTEN", "SEARCH", *GRASP_PHASES, "RETURN", "DELIVER", "RETURN", "DELIVER", "FAILED"]
+
+
+@pytest.mark.parametrize("cause", ["not_found", "out_of_reach"])
+def test_a_drop_whose_tag_stays_out_of_view_or_out_of_reach_goes_back_to_the_bin(cause):
+    """The place looked where the tag was and did not see it again (or the bin is out of the
+    arm's reach from where the approach stopped): back to the bin, as for a refused drop; any
+    other place failure ends the mission (here with a re-approach still left)."""
+    run = Run({"max_researches": 2})
+    run.accept(command("banana", "tag", tag_id=2))
+    run.grasp_to_held()
+    run.feed(I.NavResult(run.seq, True, None, "reached the bin"))
+    run.one(A.PlaceInBin)
+    run.feed(I.ManipResult(run.seq, "failed", cause, "place: tag:2 is not in view after looking 4 s"))
+    assert run.state.phase is Phase.RETURN and run.state.holding and run.state.researches == 1
+    assert run.one(A.StartApproach).target == "tag:2"
+    run.feed(I.NavResult(run.seq, True, None, "reached the bin"))
+    run.one(A.PlaceInBin)
+    run.feed(I.ManipResult(run.seq, "failed", "blocked", "place_lower: the arm stopped"))
+    assert run.state.phase is Phase.FAILED and run.state.outcome.cause is MissionCause.DELIVERY_FAILED
 
 
 @pytest.mark.parametrize("dest", [dict(kind="tag", tag_id=2), dict(kind="home")])
