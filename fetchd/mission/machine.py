@@ -17,12 +17,15 @@ The rules, in the issue's words:
   floor, drops into the bin, or holds the object out until ``release``, a pull
   or ``handover_release_timeout``; a verified release is DONE.
 * A mapped approach that fails ``not_found``, ``unreachable`` or
-  ``lost_target`` is tried again in vision mode (``mission.vision_fallback``);
-  a target lost during an approach is searched for again from its last
+  ``lost_target`` is tried again in vision mode (``mission.vision_fallback``)
+  for the rest of that leg; the trip to the destination starts in the
+  command's mode again (a bin or person seen while searching is on the map)
+  and falls back on its own failure; a target lost during an approach is searched for again from its last
   sighting; a grasp that ends ``not_held`` (after the manipulator's own
   re-grasps) or cannot find or reach the object goes back to SEARCH from the
-  last sighting. A drop into a bin that cannot start (the tag not seen lately,
-  the bin out of reach) goes back to RETURN to approach the bin again.
+  last sighting. A drop into a bin that cannot start or fails for want of the
+  bin (its tag not seen again from where the robot stands, the bin out of
+  reach) goes back to RETURN to approach the bin again.
   Re-searches and re-approaches are bounded by ``mission.max_researches``.
 * An e-stop pauses: effects are void, nothing moves, and only ``resume`` after
   the e-stop's reset goes on, by restarting the current phase's effect. An
@@ -87,6 +90,8 @@ class MissionState:
     command: I.MissionCommand | None = None
     home: Pose2D | None = None
     nav_mode: str = "mapped"
+    #: the mode every leg (the search, the trip to the destination) starts in: the command's
+    start_mode: str = "mapped"
     last_sighting: tuple[float, float] | None = None   #: the object's, world frame
     dest_sighting: tuple[float, float] | None = None   #: the person's or the bin's
     researches: int = 0
@@ -388,7 +393,7 @@ def _delivered(s: MissionState, now: float, out: list) -> MissionState:
 def _on_command(s: MissionState, inp: I.CommandAccepted, now: float, out: list) -> MissionState:
     if s.phase is not Phase.LISTEN:
         return s
-    s = dataclasses.replace(s, command=inp.command, home=inp.home, nav_mode=inp.nav_mode)
+    s = dataclasses.replace(s, command=inp.command, home=inp.home, nav_mode=inp.nav_mode, start_mode=inp.nav_mode)
     out.append(A.Say(f"Bringing {inp.command.describe()}."))
     s = _enter(s, Phase.SEARCH, now, out, "command accepted")
     return s if s.paused else _search(s, out)
@@ -445,6 +450,11 @@ def _on_manip_result(s: MissionState, inp: I.ManipResult, now: float, out: list)
         if inp.result is MR.HELD:
             s = dataclasses.replace(s, holding=True)
             out.append(A.Say(f"I have {_what(s)}."))
+            # the trip to the destination starts in the command's mode again: a fallback to vision
+            # was for the object's search, and a bin or a person seen while searching is on the map
+            # (perception keeps confirmed sightings), where vision mode would have to find it again
+            # by roaming; that leg's own failure falls back again
+            s = dataclasses.replace(s, nav_mode=s.start_mode)
             s = _enter(s, Phase.RETURN, now, out, "held")
             return _return(s, out)
         if inp.cause is not None:

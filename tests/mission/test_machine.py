@@ -182,10 +182,23 @@ def test_without_the_fallback_a_mapped_failure_ends_the_mission():
     assert run.state.outcome.cause is MissionCause.UNREACHABLE
 
 
-def test_vision_mode_stays_on_for_the_return_once_fallen_back():
+def test_the_trip_to_the_destination_starts_mapped_again_after_the_search_fell_back():
+    """The fallback was for the object's search; the bin or person seen while searching is on the
+    map, so the return starts in the command's mode and falls back again on its own failure."""
     run = Run()
     run.accept(command("bottle", "person", name="alice"))
     run.feed(I.NavResult(run.seq, False, "unreachable", "grid noise"))
+    assert run.one(A.StartApproach).mode == "vision"
+    run.grasp_to_held()
+    assert run.one(A.StartApproach).mode == "mapped" and run.state.nav_mode == "mapped"
+    run.feed(I.NavResult(run.seq, False, "not_found", "explored, no alice"))
+    assert run.one(A.StartApproach).mode == "vision"
+    assert run.state.phase is Phase.RETURN and run.state.fallbacks == 2
+
+
+def test_a_vision_command_returns_in_vision_mode():
+    run = Run()
+    run.accept(command("bottle", "person", name="alice"), mode="vision")
     run.grasp_to_held()
     assert run.one(A.StartApproach).mode == "vision"
 
