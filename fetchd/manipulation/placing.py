@@ -31,6 +31,9 @@ from __future__ import annotations
 import math
 
 from ..errors import FetchdError
+from ..localisation.se2 import between
+from ..perception.localise import lookup_pose
+from ..perception.pose_buffer import PoseLookupError
 from ..targets import Target, TargetError
 from .ik import Unreachable
 from .job import ManipJob
@@ -56,8 +59,11 @@ RETREAT_MIN_RISE = 0.03
 #: times the gripper opens on a release before fingers short of the open width mean still held
 RELEASE_OPENS = 2
 
-#: a drop into a bin needs its tag seen within this long (s, daemon clock)
+#: a drop into a bin needs its tag seen within this long (s, daemon clock) ...
 BIN_SIGHTING_MAX_AGE = 5.0
+#: ... or seen longer ago (as far back as the pose buffer reaches) with the robot moved at most this
+#: far (m) and turned at most this much (rad) since: the last centimetres of an approach to a bin
+BIN_SIGHTING_MAX_TRAVEL, BIN_SIGHTING_MAX_TURN = 0.3, math.radians(20)
 #: a drop whose tag was seen longer ago first looks where it was, for this long (s), to see it again
 BIN_LOOK_TIME = 4.0
 
@@ -133,9 +139,28 @@ class PlacePhases:
         except TargetError:
             return None
         best = self.perception.best(str(tgt))
-        if best is None or self.clock.now() - float(best.last_stamp) <= BIN_SIGHTING_MAX_AGE:
+        if best is None or self._sighting_usable(best):
             return None
         return world_to_base(self.robot.pose, best.position)
+
+    def _sighting_usable(self, best) -> bool:
+        """Whether a drop may go where ``best`` (a tag's confirmed sighting) puts the bin.
+
+        Why not age alone: the camera, 0.55 m up, loses a bin's tag in the last centimetres of
+        the approach (the tag ends up below the view), so a robot standing at the bin had seen
+        it 5-6 s before (simulator). What an old sighting risks is a map that moved since,
+        which takes travel; a robot that has stood at the bin since is not such a case."""
+        if self.clock.now() - float(best.last_stamp) <= BIN_SIGHTING_MAX_AGE:
+            return True
+        poses = getattr(self.perception, "poses", None)
+        if poses is None:
+            return False
+        try:
+            then = lookup_pose(poses, float(best.last_stamp))
+        except PoseLookupError:              # older than the buffer reaches
+            return False
+        moved = between(then, self.robot.pose)
+        return math.hypot(moved.x, moved.y) <= BIN_SIGHTING_MAX_TRAVEL and abs(moved.theta) <= BIN_SIGHTING_MAX_TURN
 
     def _phase_place_look(self, job: ManipJob, frame, detections, now: float) -> None:
         """The head on the bin's old sighting until perception sees its tag again (see :meth:`stale_bin`)."""
@@ -164,11 +189,12 @@ class PlacePhases:
         if best is None:
             raise PlaceError(f"place: {tgt} has not been seen (approach it first)")
         age = self.clock.now() - float(best.last_stamp)
-        if age > BIN_SIGHTING_MAX_AGE:
+        if not self._sighting_usable(best):
             # a drop goes where the tag is now, not where an old sighting and a pose that may have
             # drifted since put it (a warped map once "delivered" a banana 2.6 m from the bin)
             raise PlaceError(f"place: {tgt} was last seen {age:.1f} s ago; a drop needs it in view "
-                             f"(within {BIN_SIGHTING_MAX_AGE:g} s): approach it again")
+                             f"(within {BIN_SIGHTING_MAX_AGE:g} s, or longer ago with the robot moved under "
+                             f"{BIN_SIGHTING_MAX_TRAVEL:g} m since): approach it again")
         x, y, _ = world_to_base(self.robot.pose, best.position)
         r = math.hypot(x, y)
         if r < 1e-6:

@@ -15,9 +15,11 @@ from types import SimpleNamespace
 import pytest
 
 from fetchd.description import grasp_pose
+from fetchd.drivers.types import Odometry, Pose2D
 from fetchd.manipulation.placing import BIN_MIDDLE_BEHIND, BIN_MIN_BEHIND, PLACE_YAWS, RELEASE_OPENS, PlaceError
 from fetchd.manipulation.poses import named_pose, pose_height
 from fetchd.manipulation.ticker import FRAME_LATE, TICK_S
+from fetchd.perception.pose_buffer import PoseBuffer
 
 from .manip_rig import make_rig
 
@@ -143,6 +145,22 @@ def test_a_bin_seen_again_from_the_look_gets_its_drop(tmp_path):
     notes = [e.get("note") for e in rig.events if e.get("state") == "progress" and e.get("phase") == "place_above"]
     assert notes == ["tag:0 in view again"]
     assert rig.manip.holding is None
+
+
+@pytest.mark.parametrize("moved, phase", [(0.05, "place_above"), (1.0, "place_look")])
+def test_an_older_sighting_serves_a_robot_that_has_stood_at_the_bin_since(tmp_path, moved, phase):
+    """The tag leaves the view in an approach's last centimetres: seen 8 s ago by a robot that has
+    moved 5 cm since, the drop goes ahead; moved a metre since, the place looks for it again."""
+    rig = _holding(tmp_path)
+    perception = rig.manip.perception = TagPerception((0.25, 0.0, 0.15), rig.clock, age=8.0)
+    now, here = rig.clock.now(), rig.robot.pose
+    perception.poses = PoseBuffer()
+    for k in range(-100, 1):                                   # 10 s of poses, the robot arriving
+        t = now + 0.1 * k
+        at = Pose2D(here.x - moved, here.y, here.theta) if t < now - 8.0 + 0.05 else here
+        perception.poses.add(Odometry(at, 0.0, 0.0, t))
+    rig.manip.place(target="tag:0")
+    assert rig.manip._job.phase == phase
 
 
 def test_a_drop_into_the_bin_opens_and_retreats(tmp_path):
