@@ -353,6 +353,12 @@ class MappedBehaviours:
             # the confirmed estimate as if it were in view and centred, so the re-centring and
             # lost-sight rules (meant for the straight run at the target) do not fight the path
             sighting = _at_estimate(now, confirmed)
+        elif sighting is None and approach.last is None and confirmed is not None:
+            # confirmed before this approach began (a bin seen while searching, or one the robot
+            # stands at with its tag below the camera) and not in view now: start from the
+            # estimate, as a restart does; waiting for a sighting stood the robot still for the
+            # whole return at a bin it had just reached (simulator, random seed 5)
+            sighting = _at_estimate(now, confirmed)
         cmd = approach.update(now, pose, sighting)
         if cmd.kind == "failed" and confirmed is not None and job.restarts < MAX_APPROACH_RESTARTS:
             # out of view for a while (the path turned away from it), but perception still

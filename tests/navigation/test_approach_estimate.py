@@ -1,0 +1,51 @@
+"""A mapped approach to a target perception confirmed earlier that is not in view now.
+
+A bin seen while the robot searched for the object, or one the robot already
+stands at with its tag below the camera, must be approached from perception's
+estimate: waiting for a sighting that never comes stood the robot still for a
+whole return at a bin it had just reached (simulator, random seed 5).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+from fetchd.testing.synthetic import Scene
+
+from nav_helpers import frame, stub_navigator
+
+
+def _navigator_with_a_confirmed_tag(tmp_path, at):
+    nav, robot, seen = stub_navigator(tmp_path, grid_size=160)
+    tag = SimpleNamespace(position=(at[0], at[1], 0.15), n_observations=12, confidence=1.0, last_stamp=0.0)
+    nav.perception = SimpleNamespace(add_listener=lambda fn: None,
+                                     best=lambda name: tag if name == "tag:0" else None)
+    nav.poses = SimpleNamespace(odom_at=lambda stamp: robot.odometry.pose)
+    return nav, robot, seen
+
+
+def _results(seen):
+    return [e for e in seen if e["kind"] == "navigation" and "result" in e]
+
+
+def test_a_confirmed_bin_within_the_standoff_but_out_of_view_is_reached(tmp_path):
+    nav, robot, seen = _navigator_with_a_confirmed_tag(tmp_path, (0.3, 0.0))
+    nav.approach("tag:0")
+    fr = frame(Scene([]), robot.pose)                  # nothing in view: the tag is below the camera
+    for _ in range(5):
+        nav.cycle(fr)
+        if _results(seen):
+            break
+    (ev,) = _results(seen)
+    assert ev["result"] == "reached" and ev["target"]["class"] == "tag:0", ev
+
+
+def test_a_confirmed_bin_across_the_room_is_planned_to_without_a_scan_for_it(tmp_path):
+    nav, robot, seen = _navigator_with_a_confirmed_tag(tmp_path, (2.5, 0.0))
+    nav.approach("tag:0")
+    fr = frame(Scene([]), robot.pose)
+    for _ in range(3):
+        nav.cycle(fr)
+    notes = [e.get("note", "") for e in seen if e["kind"] == "navigation"]
+    assert not any("no sighting of the target yet" in n for n in notes), notes
+    assert nav.path and abs(nav.path[-1][0] - 2.5) < 0.6, nav.path
