@@ -439,6 +439,8 @@ class GraspPhases:
             log.warning("manipulation: the tuck to the carry pose stopped (%s); carrying it where it is",
                         progress.value)
             self._held(job)
+
+    # -- failing one attempt -------------------------------------------------------------
     def _fail_attempt(self, job: ManipJob, cause: Cause, reason: str, *, retry: bool) -> None:
         """Record the attempt; re-grasp if allowed and attempts remain, else end the job.
 

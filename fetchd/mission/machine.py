@@ -20,8 +20,8 @@ The rules, in the issue's words:
   ``lost_target`` is tried again in vision mode (``mission.vision_fallback``)
   for the rest of that leg; the trip to the destination starts in the
   command's mode again (a bin or person seen while searching is on the map)
-  and falls back on its own failure; a target lost during an approach is searched for again from its last
-  sighting; a grasp that ends ``not_held`` (after the manipulator's own
+  and falls back on its own failure; a target lost during an approach is
+  searched for again from its last sighting; a grasp that ends ``not_held`` (after the manipulator's own
   re-grasps) or cannot find or reach the object goes back to SEARCH from the
   last sighting. A drop into a bin that cannot start or fails for want of the
   bin (its tag not seen again from where the robot stands, the bin out of
@@ -373,7 +373,7 @@ def _reapproach_bin(s: MissionState, reason: str | None, now: float, out: list) 
         return _fail(s, MissionCause.DELIVERY_FAILED, f"the drop into the bin failed: {why}", now, out,
                      say=f"I could not deliver {_what(s)}.")
     s = dataclasses.replace(s, researches=s.researches + 1, timer_started=now)
-    _recovery(s, "reapproach", s.researches, now, f"the drop could not start: {why}", out)
+    _recovery(s, "reapproach", s.researches, now, f"the drop did not go ahead: {why}", out)
     out.append(A.Say("I need a better look at the bin; going back to it."))
     s = _enter(s, Phase.RETURN, now, out, f"re-approaching the bin: {why}")
     return _return(s, out)

@@ -40,8 +40,9 @@ FIELDS: dict[str, Field] = {
     "max_researches": Field(2, integer(0, 10), "searches again after the target was lost, or a grasp "
                             "ended not_held or not_found, before the mission fails (from the last sighting)"),
     "vision_fallback": Field(True, boolean, "a mapped-mode approach that fails not_found, unreachable or "
-                             "lost_target is tried again in vision mode for the rest of that leg (the trip to the "
-                             "destination starts in the command's mode again) (besides navigation.vision_fallback, which does it inside one navigation job)"),
+                             "lost_target is tried again in vision mode for the rest of that leg; the trip to "
+                             "the destination starts in the command's mode again (besides "
+                             "navigation.vision_fallback, which does it inside one navigation job)"),
     "cancel_object": Field("keep", one_of("keep", "release"), "what a cancelled mission does with an "
                            "object in the gripper: keep holding it, or open the gripper where the arm is"),
     # -- delivery
