@@ -135,13 +135,23 @@ class PlacePhases:
         if target is None:
             return None
         try:
-            tgt = Target.parse(target)
-        except TargetError:
+            _, best = self._bin_sighting(target)
+        except PlaceError:                   # no such target, or never seen: the plan says which
             return None
-        best = self.perception.best(str(tgt))
-        if best is None or self._sighting_usable(best):
+        if self._sighting_usable(best):
             return None
         return world_to_base(self.robot.pose, best.position)
+
+    def _bin_sighting(self, target):
+        """``target`` parsed, and perception's confirmed sighting of it; raises :class:`PlaceError`."""
+        try:
+            tgt = Target.parse(target)
+        except TargetError as exc:
+            raise PlaceError(str(exc)) from None
+        best = self.perception.best(str(tgt))
+        if best is None:
+            raise PlaceError(f"place: {tgt} has not been seen (approach it first)")
+        return tgt, best
 
     def _sighting_usable(self, best) -> bool:
         """Whether a drop may go where ``best`` (a tag's confirmed sighting) puts the bin.
@@ -181,15 +191,9 @@ class PlacePhases:
     def _bin_plan(self, target) -> tuple[tuple[float, float, float], tuple]:
         """A drop into the bin behind tag ``target``: its middle if the arm reaches it at the drop
         height, else the deepest point nearer the tag that it reaches (see the module doc)."""
-        try:
-            tgt = Target.parse(target)
-        except TargetError as exc:
-            raise PlaceError(str(exc)) from None
-        best = self.perception.best(str(tgt))
-        if best is None:
-            raise PlaceError(f"place: {tgt} has not been seen (approach it first)")
-        age = self.clock.now() - float(best.last_stamp)
+        tgt, best = self._bin_sighting(target)
         if not self._sighting_usable(best):
+            age = self.clock.now() - float(best.last_stamp)
             # a drop goes where the tag is now, not where an old sighting and a pose that may have
             # drifted since put it (a warped map once "delivered" a banana 2.6 m from the bin)
             raise PlaceError(f"place: {tgt} was last seen {age:.1f} s ago; a drop needs it in view "

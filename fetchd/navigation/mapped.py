@@ -347,17 +347,16 @@ class MappedBehaviours:
             box = sighting.box if sighting is not None else None
             return self._creep(job, pose, approach.goal, forward_clearance(frame, self.cfg, box).distance, now)
         if confirmed is not None and (not kind_of(job.target, self.cfg).seen_while_driving
-                                      or self._detouring(pose, confirmed.position, frame)):
-            # the camera is not pointed at the target, by design: the head looks down while
-            # driving to a face, or the path leads around a table or through a door. Approach
-            # the confirmed estimate as if it were in view and centred, so the re-centring and
-            # lost-sight rules (meant for the straight run at the target) do not fight the path
-            sighting = _at_estimate(now, confirmed)
-        elif sighting is None and approach.last is None and confirmed is not None:
-            # confirmed before this approach began (a bin seen while searching, or one the robot
-            # stands at with its tag below the camera) and not in view now: start from the
-            # estimate, as a restart does; waiting for a sighting stood the robot still for the
-            # whole return at a bin it had just reached (simulator, random seed 5)
+                                      or self._detouring(pose, confirmed.position, frame)
+                                      or (sighting is None and approach.last is None)):
+            # the camera is not pointed at the target: by design (the head looks down while
+            # driving to a face), because the path leads around a table or through a door, or
+            # because it was confirmed before this approach began and is out of view now (a bin
+            # seen while searching, or one the robot stands at with its tag below the camera:
+            # waiting for a sighting stood the robot still for a whole return, random seed 5).
+            # Approach the confirmed estimate as if it were in view and centred, so the
+            # re-centring and lost-sight rules (meant for the straight run at the target) do not
+            # fight the path
             sighting = _at_estimate(now, confirmed)
         cmd = approach.update(now, pose, sighting)
         if cmd.kind == "failed" and confirmed is not None and job.restarts < MAX_APPROACH_RESTARTS:

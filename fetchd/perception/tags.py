@@ -250,7 +250,6 @@ class TagDetector:
             raise ValueError(f"tag decimation must be a number >= 1 or 'auto', got {decimate!r}")
         self.decimate = decimate
         self._module, self._threads = pupil_apriltags, int(threads)
-        self._dets: dict[float, _LockedDetector] = {}
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> "TagDetector":
@@ -306,10 +305,7 @@ class TagDetector:
         return float(max(1, round(width / AUTO_DECIMATED_WIDTH)))
 
     def _detector_for(self, width: int) -> "_LockedDetector":
-        d = self.decimation_for(width)
-        if d not in self._dets:
-            self._dets[d] = _shared_detector(self._module, self.family, self._threads, d)
-        return self._dets[d]
+        return _shared_detector(self._module, self.family, self._threads, self.decimation_for(width))
 
     def detect_frame(self, frame: RGBDFrame, poses: PoseSource) -> list[TagDetection]:
         """Tags in a frame, placed in the world with the base's pose at the frame's stamp.
