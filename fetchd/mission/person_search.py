@@ -38,13 +38,21 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 from ..drivers.types import Pose2D
+from ..navigation.lookout import best_spot
 
 log = logging.getLogger(__name__)
 
 #: a look-out stands this far (m) from the body: where the face is recognised (see above)
 LOOK_DISTANCE = 1.5
-#: bearings (rad) of the successive look-outs around a body, from the side it was seen from
-LOOK_TURNS = (0.0, 2.0 * math.pi / 3.0, -2.0 * math.pi / 3.0)
+#: bearings (rad) of the successive look-outs around a body, from the side it was seen from, in a
+#: ring (each a short hop from the last): a face is found only within about 30° of straight on
+#: (simulator, 640×480: found from 0–30° off its facing at 1.5 m, never from 45°), so three
+#: look-outs 120° apart missed a person facing between two of them
+LOOK_TURNS = tuple(math.radians(d) for d in (0.0, 60.0, 120.0, 180.0, -120.0, -60.0))
+#: where a look-out's ideal spot is blocked on the map (a wall, furniture), spots this far round
+#: (rad) and at these distances (m) from the body are tried instead, nearest the ideal first
+LOOK_SHIFTS = tuple(math.radians(d) for d in (0.0, 15.0, -15.0, 25.0, -25.0))
+LOOK_RADII = (LOOK_DISTANCE, 1.3, 1.8)
 #: body sightings this near (m) are one person (their estimates wander over the body)
 SAME_BODY = 1.0
 #: a face of somebody else recognised this near (m) a body rules that body out
@@ -82,7 +90,8 @@ class Body:
 class PersonSearch:
     """One search for ``target`` (``person:NAME``) in mapped mode; see the module docstring.
 
-    ``navigator`` needs ``approach(target, mode)``, ``goto(x, y)`` and ``status()``;
+    ``navigator`` needs ``approach(target, mode)``, ``goto(x, y)``, ``status()`` and
+    ``lookout_scores(spots, towards)`` (:mod:`fetchd.navigation.lookout`);
     ``pose()`` is the robot's map pose; ``recognised()`` says whether perception holds a
     confirmed sighting of the face. ``leg`` is what the navigator is doing for it:
     ``approach`` (exploring, looking, or closing in) or ``goto`` (to a look-out).
@@ -145,26 +154,41 @@ class PersonSearch:
 
     def _next_look(self) -> bool:
         """Set out for the next look-out: the next side of the body looked at last, while it has
-        one (the robot is near it already), else the nearest open body's first; False: none left."""
-        pose = self.pose()
-        open_ = [b for b in self.bodies if b.open]
-        if not open_:
-            self.looking_at = None
-            return False
-        current = next((b for b in open_ if b is self.looking_at), None)
-        body = current or min(open_, key=lambda b: (b.looks, math.hypot(b.x - pose.x, b.y - pose.y)))
-        if body.bearing is None:
-            body.bearing = math.atan2(pose.y - body.y, pose.x - body.x)
-        a = body.bearing + LOOK_TURNS[body.looks]
-        body.looks += 1
-        self.looks += 1
-        x, y = body.x + LOOK_DISTANCE * math.cos(a), body.y + LOOK_DISTANCE * math.sin(a)
-        self.looking_at = body
-        self._note(f"look {body.looks} of {len(LOOK_TURNS)} at the person at ({body.x:.2f}, {body.y:.2f}): "
-                   f"going to ({x:.2f}, {y:.2f})")
-        self._request(lambda: self.navigator.goto(x, y))
-        self.state, self.leg = "goto", "goto"
-        return True
+        one (the robot is near it already), else the nearest open body's first; False: none left.
+        A side with no spot to stand on and see the body from (on the map) is skipped at once."""
+        while True:
+            pose = self.pose()
+            open_ = [b for b in self.bodies if b.open]
+            if not open_:
+                self.looking_at = None
+                return False
+            current = next((b for b in open_ if b is self.looking_at), None)
+            body = current or min(open_, key=lambda b: (b.looks, math.hypot(b.x - pose.x, b.y - pose.y)))
+            if body.bearing is None:
+                body.bearing = math.atan2(pose.y - body.y, pose.x - body.x)
+            a = body.bearing + LOOK_TURNS[body.looks]
+            body.looks += 1
+            self.looking_at = body
+            spot = self._spot(body, a)
+            if spot is None:
+                self._note(f"look {body.looks} of {len(LOOK_TURNS)} at the person at ({body.x:.2f}, "
+                           f"{body.y:.2f}) skipped: no spot on that side to stand on and see them from")
+                continue
+            x, y = spot
+            self.looks += 1
+            self._note(f"look {body.looks} of {len(LOOK_TURNS)} at the person at ({body.x:.2f}, {body.y:.2f}): "
+                       f"going to ({x:.2f}, {y:.2f})")
+            self._request(lambda: self.navigator.goto(x, y))
+            self.state, self.leg = "goto", "goto"
+            return True
+
+    def _spot(self, body: Body, bearing: float) -> tuple[float, float] | None:
+        """Where to stand to look at ``body`` from ``bearing``: the ideal spot if the map has room,
+        else the nearest shifted one that does; None when every one is blocked."""
+        candidates = [(body.x + r * math.cos(bearing + d), body.y + r * math.sin(bearing + d))
+                      for d in LOOK_SHIFTS for r in LOOK_RADII]
+        scores = self.navigator.lookout_scores(candidates, (body.x, body.y))
+        return best_spot(candidates, scores)
 
     def _look_failed(self, why: str) -> None:
         self._note(f"no {self.target} {why}")

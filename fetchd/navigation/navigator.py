@@ -50,6 +50,7 @@ from .frontiers import FrontierBlacklist, FrontierReport
 from .grid import OccupancyGrid
 from .job import Job
 from .localising import NavLocalisation
+from .lookout import lookout_scores
 from .map_image import render, save_png
 from .mapped import MappedBehaviours
 from .outcome import Cause, NavOutcome
@@ -137,6 +138,13 @@ class Navigator(MappedBehaviours):
     def set_home(self) -> dict:
         self.home = self.robot.pose
         return {"home": self.home.to_dict()}
+
+    def lookout_scores(self, spots, towards) -> list[int]:
+        """How good each of ``spots`` (map x, y) is to stand on and look at ``towards`` from, on
+        the current map (:mod:`.lookout`): a caller choosing a look-out asks before it drives."""
+        with self._lock:
+            return lookout_scores(self.grid, [(float(x), float(y)) for x, y in spots],
+                                  (float(towards[0]), float(towards[1])))
 
     def approach(self, target: Target | str, mode: str | None = None) -> dict:
         mode = mode or self.cfg.mode

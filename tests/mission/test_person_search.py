@@ -9,6 +9,7 @@ import pytest
 
 from fetchd.drivers.types import Pose2D
 from fetchd.mission.person_search import LOOK_DISTANCE, LOOK_TURNS, PersonSearch
+from fetchd.navigation.lookout import BLOCKED, FREE
 
 TARGET = "person:astronaut"
 
@@ -19,6 +20,11 @@ class RecordingNavigator:
     def __init__(self) -> None:
         self.calls: list[tuple] = []
         self.phase = "scan"
+        #: spots (x, y) -> score; every spot is open floor unless ``blocked`` says otherwise
+        self.blocked = lambda x, y: False
+
+    def lookout_scores(self, spots, towards):
+        return [BLOCKED if self.blocked(x, y) else FREE for x, y in spots]
 
     def approach(self, target, mode):
         self.calls.append(("approach", target, mode))
@@ -99,6 +105,37 @@ def test_a_look_without_the_face_tries_the_other_sides_then_explores_on():
     n = len(w.nav.calls)
     s.on_detection(body(4.2, 0.1))            # the same body again: nothing new to do
     assert len(w.nav.calls) == n
+
+
+def test_a_look_out_in_a_wall_stands_on_the_open_floor_nearest_it():
+    """The ideal spot 1.5 m before the body is in a wall's margin (x < 2.7): the look goes to
+    the nearest open spot on that side (1.3 m out on the same bearing), not into the wall."""
+    w = World()
+    w.nav.blocked = lambda x, y: x < 2.7
+    s = w.search()
+    s.start([body(4.0, 0.0)])
+    assert w.nav.calls[-1] == ("goto", round(4.0 - 1.3, 3), 0.0)
+
+
+def test_a_side_with_no_spot_to_stand_on_is_skipped_without_driving():
+    """A body against a wall (x > 4.2 blocked): the sides behind it are skipped at once; every
+    goto goes to open floor, and the looks still go round the body."""
+    w = World()
+    w.nav.blocked = lambda x, y: x > 4.2
+    s = w.search()
+    s.start([body(4.0, 0.0)])
+    gotos = []
+    while s.state == "goto":
+        gotos.append(w.nav.calls[-1])
+        s.on_result(result("goto", True))
+        w.nav.phase = "explore"
+        s.on_progress()
+    assert all(g[0] == "goto" and g[1] <= 4.2 for g in gotos)
+    bearings = sorted(round(math.degrees(math.atan2(g[2], g[1] - 4.0))) for g in gotos)
+    # the robot's side, 60° either way of it, and the sides 60° off the wall shifted 25° off it
+    assert bearings == [-120, -85, 85, 120, 180]
+    assert s.bodies[0].looks == len(LOOK_TURNS) and sum("skipped" in n for n in s.notes) == 1
+    assert s.state == "explore"
 
 
 def test_the_face_recognised_on_the_way_to_a_look_out_closes_in_at_once():
