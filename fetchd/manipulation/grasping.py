@@ -18,7 +18,7 @@ import logging
 import math
 
 from ..drivers.types import RGBDFrame
-from ..navigation.reactive import forward_clearance, overhang
+from ..navigation.reactive import overhang, travel_room
 from .ik import Unreachable
 from .job import ManipJob
 from .looking import SWEEP_TILTS, detection_point, gripper_box, head_pan_towards, look_tilt, world_to_base
@@ -283,7 +283,7 @@ class GraspPhases:
                 nav = self.nav_settings
                 if frame is None:
                     self.robot.stop_base()      # no fresh view of the way ahead: hold
-                elif (gap := forward_clearance(frame, nav).distance - nav.robot_radius) < nav.closing_gap:
+                elif (gap := travel_room(frame, nav)) < nav.closing_gap:
                     job.blocked_ahead = True
                     self.robot.stop_base()
                     job.tilt, job.pan, job.centring_steps = None, 0.0, 0

@@ -33,10 +33,8 @@ class Clearance:
     points: int
 
 
-def forward_clearance(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[float] | None = None,
-                      stride: int = 4) -> Clearance:
-    """Check ``frame`` (pixels on a ``stride`` lattice) against the forward corridor."""
-    cfg = section(cfg)
+def _base_points(frame: RGBDFrame, exclude_box: Sequence[float] | None, stride: int) -> np.ndarray:
+    """The frame's depth pixels on a ``stride`` lattice, outside ``exclude_box``, in the base frame (3×N)."""
     intr = frame.intrinsics
     depth = frame.depth[::stride, ::stride].astype(np.float64)
     vv, uu = np.mgrid[0:intr.height:stride, 0:intr.width:stride].astype(np.float64)
@@ -47,7 +45,14 @@ def forward_clearance(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[floa
     d, uu, vv = depth[keep], uu[keep], vv[keep]
     pts = np.stack([(uu - intr.cx) / intr.fx * d, (vv - intr.cy) / intr.fy * d, d])
     m = frame.camera_pose
-    base = m[:3, :3] @ pts + m[:3, 3:4]
+    return m[:3, :3] @ pts + m[:3, 3:4]
+
+
+def forward_clearance(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[float] | None = None,
+                      stride: int = 4) -> Clearance:
+    """Check ``frame`` (pixels on a ``stride`` lattice) against the forward corridor."""
+    cfg = section(cfg)
+    base = _base_points(frame, exclude_box, stride)
     half = cfg.robot_radius + cfg.reactive_corridor_margin
     band = (base[2] >= cfg.obstacle_min_z) & (base[2] <= cfg.obstacle_max_z)
     # points over the robot's own footprint are the robot (its arm, with the head tilted down)
@@ -56,6 +61,27 @@ def forward_clearance(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[floa
         return Clearance(math.inf, False, 0)
     dist = float(base[0][ahead].min())
     return Clearance(dist, dist < cfg.reactive_stop_dist, int(ahead.sum()))
+
+
+def travel_room(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[float] | None = None,
+                stride: int = 4) -> float:
+    """How far (m) the round body (``robot_radius``) can drive straight ahead before it touches
+    something in the obstacle band seen in ``frame``; inf when nothing is in its way.
+
+    Why beside :func:`forward_clearance`: the corridor's nearest point less the radius is the
+    room for a square front. Facing a table edge 25° off square, the corridor's corner meets the
+    edge some centimetres before the round body would, and a grasp's creep stopped there left
+    the banana 1° past the wrist's limit (simulator, random world 3). For a point at (x, y) ahead
+    with |y| < r the disc touches it after x − √(r² − y²); points inside the disc are the robot."""
+    cfg = section(cfg)
+    base = _base_points(frame, exclude_box, stride)
+    r = cfg.robot_radius
+    x, y = base[0], base[1]
+    band = (base[2] >= cfg.obstacle_min_z) & (base[2] <= cfg.obstacle_max_z)
+    ahead = band & (x > 0.0) & (np.abs(y) < r) & (x * x + y * y > r * r)
+    if not ahead.any():
+        return math.inf
+    return float(np.min(x[ahead] - np.sqrt(r * r - y[ahead] ** 2)))
 
 
 def overhang(frame: RGBDFrame, cfg: Mapping, above: float, stride: int = 4) -> float:
@@ -70,13 +96,7 @@ def overhang(frame: RGBDFrame, cfg: Mapping, above: float, stride: int = 4) -> f
     stowed (``above`` its top) — navigating with an object in the carry pose, it is not.
     """
     cfg = section(cfg)
-    intr = frame.intrinsics
-    depth = frame.depth[::stride, ::stride].astype(np.float64)
-    vv, uu = np.mgrid[0:intr.height:stride, 0:intr.width:stride].astype(np.float64)
-    keep = np.isfinite(depth) & (depth > 0.0)
-    d, uu, vv = depth[keep], uu[keep], vv[keep]
-    pts = np.stack([(uu - intr.cx) / intr.fx * d, (vv - intr.cy) / intr.fy * d, d])
-    base = frame.camera_pose[:3, :3] @ pts + frame.camera_pose[:3, 3:4]
+    base = _base_points(frame, None, stride)
     half = cfg.robot_radius + cfg.reactive_corridor_margin
     over = ((base[0] > 0.0) & (base[0] <= cfg.robot_radius) & (np.abs(base[1]) <= half)
             & (base[2] > above) & (base[2] <= cfg.obstacle_max_z))

@@ -10,7 +10,7 @@ from fetchd.navigation.approach import Approach
 from fetchd.navigation.commands import Command
 from fetchd.navigation.outcome import Cause
 from fetchd.navigation.follower import PathFollower
-from fetchd.navigation.reactive import forward_clearance
+from fetchd.navigation.reactive import forward_clearance, travel_room
 from fetchd.navigation.sighting import Sighting
 from fetchd.testing.synthetic import Box, Scene
 
@@ -167,3 +167,19 @@ def test_forward_clearance_excludes_the_target_box():
     f = frame(Scene([Box(0.35, 0.5, -0.1, 0.1, 0.0, 0.5)]))
     full = (0, 0, INTR.width, INTR.height)
     assert forward_clearance(f, c).blocked and not forward_clearance(f, c, exclude_box=full).blocked
+
+
+def test_travel_room_is_where_the_round_body_touches_not_the_corridor_s_corner():
+    """A wall face 0.5 m ahead, seen with the robot turned 25° off square: the corridor's corner
+    meets it well before the round body would; square on, the two agree."""
+    c = cfg(reactive_stop_dist=0.4)
+    r = c["robot_radius"]
+    square = frame(Scene([wall_x(0.5)]))
+    assert travel_room(square, c) == pytest.approx(0.5 - r, abs=0.01)
+    assert travel_room(square, c) == pytest.approx(forward_clearance(square, c).distance - r, abs=0.01)
+    turned = frame(Scene([wall_x(0.5)]), Pose2D(0.0, 0.0, math.radians(25.0)))
+    room, corner = travel_room(turned, c), forward_clearance(turned, c).distance - r
+    body = 0.5 / math.cos(math.radians(25.0)) - r / math.cos(math.radians(25.0))   # centre line to contact
+    assert room == pytest.approx(body, abs=0.015)
+    assert room > corner + 0.03
+    assert math.isinf(travel_room(frame(Scene([Box(0.35, 0.5, 0.4, 0.6, 0.0, 0.5)])), c)), "beside the body"
