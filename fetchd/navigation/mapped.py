@@ -23,7 +23,7 @@ from .commands import Command, failed, stop
 from .frontiers import find_frontiers
 from .job import Job
 from .outcome import Cause
-from .reactive import forward_clearance
+from .reactive import forward_clearance, travel_room
 from .route import clear_of_obstacles, plan_crossing, plan_route, traversable
 from .sighting import Sighting
 from .squeeze import plan_squeeze, squeeze_traversable
@@ -345,7 +345,7 @@ class MappedBehaviours:
             if confirmed is not None:
                 approach.goal = (confirmed.position[0], confirmed.position[1])
             box = sighting.box if sighting is not None else None
-            return self._creep(job, pose, approach.goal, forward_clearance(frame, self.cfg, box).distance, now)
+            return self._creep(job, pose, approach.goal, travel_room(frame, self.cfg, box), now)
         if confirmed is not None and (not kind_of(job.target, self.cfg).seen_while_driving
                                       or self._detouring(pose, confirmed.position, frame)
                                       or (sighting is None and approach.last is None)):
@@ -386,7 +386,7 @@ class MappedBehaviours:
             if fcmd.kind == "drive":
                 return fcmd
             if fcmd.kind == "reached":
-                return self._creep(job, pose, approach.goal, clearance, now)
+                return self._creep(job, pose, approach.goal, travel_room(frame, self.cfg, box), now)
             # a reactive stop, or no path in hand: plan again from the latest estimate
             approach.request_replan()
             return stop("stop", fcmd.reason)
@@ -490,9 +490,12 @@ class MappedBehaviours:
         job.history.append(note)
         self.events.publish("navigation", state="progress", job=job.kind, note=note)
 
-    def _creep(self, job: Job, pose: Pose2D, goal, clearance: float, now: float) -> Command:
+    def _creep(self, job: Job, pose: Pose2D, goal, room: float, now: float) -> Command:
         """The path ends short of the target (its cell is an obstacle): inch up to the standoff.
 
+        ``room`` is how far the round body can drive ahead before it touches something
+        (:func:`.reactive.travel_room`): the corridor's square corner stopped a creep at a table
+        edge met 25° off square centimetres early, short of the reach (random world 3).
         Gives up (failed) when the distance has not shrunk by CREEP_PROGRESS within
         CREEP_TIMEOUT: the target stands where the base cannot get near enough.
         """
@@ -510,14 +513,13 @@ class MappedBehaviours:
         elif now - job.creep_since > CREEP_TIMEOUT:
             return failed(Cause.UNREACHABLE, f"cannot get closer than {distance:.2f} m to the "
                                              f"target (standoff {target_standoff:g} m)")
-        gap = clearance - self.cfg.robot_radius
-        if gap < self.cfg.closing_gap:
+        if (gap := room) < self.cfg.closing_gap:
             # the target stands on or behind something (its table's edge): this is as near as the
             # base goes with room for the arm to unfold; near enough for the arm, it is reached
             if distance <= target_standoff + CLOSING_REACH:
                 return stop("reached", f"target {distance:.2f} m away by its estimate: as near as the "
-                                       f"obstacle {gap:.2f} m beyond the clearance radius allows")
-            return stop("stop", f"obstacle {gap:.2f} m beyond the clearance radius while closing in, "
+                                       f"obstacle {gap:.2f} m ahead of the body allows")
+            return stop("stop", f"obstacle {gap:.2f} m ahead of the body while closing in, "
                                 f"{distance:.2f} m from the target")
         angular = max(-0.5, min(0.5, self.cfg.heading_gain * bearing))
         linear = CREEP_SPEED if abs(bearing) < 0.3 else 0.0

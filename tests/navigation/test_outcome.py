@@ -65,24 +65,24 @@ def test_a_creep_that_stops_gaining_ground_is_unreachable():
 
 
 def test_a_creep_stops_at_the_closing_gap_and_is_reached_when_the_arm_can_take_over():
-    """An object 0.2 m in on a table: the creep stops with the table's edge closing_gap beyond
-    the clearance radius (the stowed arm must not go under the top). Within the standoff plus
+    """An object 0.2 m in on a table: the creep stops with the table's edge closing_gap ahead of
+    the body (the room it has to drive, :func:`travel_room`; the stowed arm must not go under the top). Within the standoff plus
     CLOSING_REACH that is reached; further out it only stops (and times out unreachable)."""
     from fetchd.navigation.mapped import CLOSING_REACH
 
     nav = SimpleNamespace(cfg=section(cfg()))
-    radius, gap = nav.cfg.robot_radius, nav.cfg.closing_gap
+    gap = nav.cfg.closing_gap
     standoff = nav.cfg.standoff
     near = standoff + CLOSING_REACH - 0.02
     job = Job("approach", "mapped", target=None)
-    cmd = MappedBehaviours._creep(nav, job, Pose2D(), (near, 0.0), radius + gap - 0.005, 1.0)
+    cmd = MappedBehaviours._creep(nav, job, Pose2D(), (near, 0.0), gap - 0.005, 1.0)
     assert cmd.kind == "reached" and "as near as the obstacle" in cmd.reason
     job = Job("approach", "mapped", target=None)
-    cmd = MappedBehaviours._creep(nav, job, Pose2D(), (near, 0.0), radius + gap + 0.05, 1.0)
+    cmd = MappedBehaviours._creep(nav, job, Pose2D(), (near, 0.0), gap + 0.05, 1.0)
     assert cmd.kind == "drive" and cmd.linear > 0                 # room left: closing in
     job = Job("approach", "mapped", target=None)
     cmd = MappedBehaviours._creep(nav, job, Pose2D(), (standoff + CLOSING_REACH + 0.1, 0.0),
-                                  radius + gap - 0.005, 1.0)
+                                  gap - 0.005, 1.0)
     assert cmd.kind == "stop" and "while closing in" in cmd.reason
 
 
