@@ -344,7 +344,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "standoff": Field(0.35, number(0.0, 10.0), "approach stops when the target is within this distance (m)"),
         "person_standoff": Field(0.8, number(0.0, 10.0), "approaching a person (found by face) stops within this distance (m): a hand-over distance"),
         "standoff_margin": Field(0.03, number(0.0, 1.0), "the approach aims this much inside the standoff (m), so estimation error still ends within it"),
-        "closing_gap": Field(0.035, number(0.0, 1.0), "closing in on a target (the approach's last creep, a grasp's base moves) stops with an obstacle this far (m) beyond the clearance radius (footprint plus footprint_margin), such as the edge of the table the object is on: room for the stowed arm to unfold"),
+        "closing_gap": Field(0.035, number(0.0, 1.0), "closing in on a target (the approach's last creep, a grasp's base moves) stops this far (m) short of where the round body (footprint plus footprint_margin) would touch what is ahead, such as the edge of the table the object is on: room for the stowed arm to unfold"),
         "drift_stop_px": Field(60, integer(0, 10000), "approach: target this far (px) off the image centre stops the robot to re-centre"),
         "drift_resume_px": Field(40, integer(0, 10000), "approach: re-centring ends (and a replan follows) within this many px"),
         "align_turn_rate": Field(0.4, number(0.0, 10.0, lo_open=True), "top turn rate (rad/s) while re-centring a drifting target (proportional below it)"),
