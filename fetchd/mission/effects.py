@@ -65,6 +65,8 @@ class Effects:
         self._search: PersonSearch | None = None            # the running person search, if any
         #: pictures (maps, grasp pictures) the current job's effects produced, for its report
         self.pictures: list[str] = []
+        #: the current job's person searches, for its report (where it looked, and why it moved on)
+        self.searches: list[PersonSearch] = []
 
     # -- actions ------------------------------------------------------------------------
     def run(self, action) -> None:
@@ -82,6 +84,7 @@ class Effects:
             if Target.parse(a.target).kind is Kind.PERSON and a.mode == "mapped":
                 search = PersonSearch(self.navigator, lambda: self.robot.pose, a.target, a.mode,
                                       lambda: self.perception.best(a.target) is not None)
+                self.searches.append(search)
                 search.start(list((self.perception.status() or {}).get("targets") or ()))
                 with self._lock:
                     self._search = search

@@ -60,6 +60,8 @@ SOMEONE_ELSE = 1.0
 #: a body placed nearer (m) the robot than this when it is seen is no body: a person box whose
 #: centre depth fell on an occluder beside the robot (a door frame the person is seen past)
 NOT_THE_ROBOT = 0.6
+#: the last notes a search's report keeps
+NOTES_KEPT = 40
 #: navigation causes that mean someone else stopped the job (a stop, an e-stop): the mission's to handle
 INTERRUPTED = frozenset({"cancelled", "rejected"})
 
@@ -269,4 +271,5 @@ class PersonSearch:
     def to_dict(self) -> dict[str, Any]:
         return {"target": self.target, "state": self.state, "looks": self.looks,
                 "people": [{"x": round(b.x, 2), "y": round(b.y, 2), "looks": b.looks, "ruled_out": b.ruled_out}
-                           for b in self.bodies]}
+                           for b in self.bodies],
+                "notes": self.notes[-NOTES_KEPT:]}

@@ -15,8 +15,11 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 
-def write_report(state_dir: str | Path, job: Mapping[str, Any] | None, pictures: Iterable[str]) -> Path:
-    """Write the job's report (``job`` as :meth:`~.journal.Journal.job` returns it); its folder."""
+def write_report(state_dir: str | Path, job: Mapping[str, Any] | None, pictures: Iterable[str],
+                 person_searches: Iterable[Mapping[str, Any]] = ()) -> Path:
+    """Write the job's report (``job`` as :meth:`~.journal.Journal.job` returns it); its folder.
+    ``person_searches`` (:meth:`~.person_search.PersonSearch.to_dict`) say where a search for a
+    person looked and why each look ended: what a failed delivery to a person is understood by."""
     if job is None:
         raise ValueError("no such job in the journal")
     folder = Path(state_dir) / "jobs" / str(job["id"])
@@ -37,6 +40,9 @@ def write_report(state_dir: str | Path, job: Mapping[str, Any] | None, pictures:
                        for a in job.get("attempts", [])],
         "pictures": copied,
     }
+    searches = list(person_searches)
+    if searches:
+        summary["person_searches"] = searches
     tmp = folder / ".summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2, default=str) + "\n")
     os.replace(tmp, folder / "summary.json")

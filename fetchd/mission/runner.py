@@ -215,7 +215,7 @@ class MissionRunner:
                 return
             job, cmd = self._pending.popleft()
         now = self.clock.now()
-        self.effects.pictures = []
+        self.effects.pictures, self.effects.searches = [], []
         state, actions = machine.start(job, self.config, now)
         self._apply(state, actions)
         mode = self.config["navigation"]["mode"]
@@ -249,7 +249,8 @@ class MissionRunner:
 
     def _report(self, job: int) -> None:
         try:
-            path = write_report(self.state_dir, self.journal.job(job), list(self.effects.pictures))
+            path = write_report(self.state_dir, self.journal.job(job), list(self.effects.pictures),
+                                person_searches=[s.to_dict() for s in self.effects.searches])
             log.info("mission: job %d report %s", job, path)
             self.events.publish("mission", state="report", job=job, report=str(path))
         except Exception:

@@ -118,6 +118,8 @@ def _check_delivered(ep, kind: str) -> None:
     assert math.isclose(sum(ep.durations.values()), ep.sim_time, rel_tol=1e-6, abs_tol=1e-6)
     summary = json.loads(Path(ep.report, "summary.json").read_text())
     assert summary["outcome"] == "done" and summary["phases"] == ep.phases
+    if kind == "person":       # where the search looked, for a reader of a failed hand-over
+        assert summary["person_searches"][0]["target"] == "person:astronaut"
 
 
 @pytest.mark.slow
