@@ -168,8 +168,8 @@ def _fetch(client, args: argparse.Namespace) -> bool:
 def _check_delivery(client, command: dict, truth0: dict) -> bool:
     """The delivery judged on ground truth (:mod:`fetchd.sim_driver.delivery`): where the object is
     now, and that it was let go."""
-    from ..sim_driver.delivery import judge_delivery
-    verdict = judge_delivery(command, truth0, client.call("sim_truth"))
+    from ..sim_driver.delivery import judge_delivery, settled_truth
+    verdict = judge_delivery(command, truth0, settled_truth(lambda: client.call("sim_truth")))
     _say(f"ground truth: {verdict.verdict}")
     return verdict.delivered
 

@@ -21,8 +21,9 @@ cannot disagree on what "delivered" means:
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from .world_spec import BinSpec
 
@@ -34,8 +35,40 @@ HOME_RADIUS = 1.0
 FLOOR_Z = 0.05
 #: a hand-over must end this close (m) to the person's centre
 HANDOVER_RADIUS = 1.2
+#: the truth is judged once every object has moved less than SETTLED (m) over SETTLE_WINDOW s of
+#: sim time, or after SETTLE_LIMIT s: a banana released over a bin was once judged in mid-fall,
+#: 8 cm from the bin's centre and above its rim, "outside" a bin it then fell into
+SETTLED, SETTLE_WINDOW, SETTLE_LIMIT = 0.005, 0.5, 3.0
+MAX_READS = 600
 #: a bin of which the truth gives no size has the simulator's default
 DEFAULT_BIN_SIZE: tuple[float, float, float] = BinSpec.size
+
+
+def settled_truth(read: Callable[[], Mapping[str, Any]], poll: float = 0.05) -> Mapping[str, Any]:
+    """The truth (``read()``: a ``sim_truth`` dict with ``time`` and ``objects``) once nothing moves:
+    every object within :data:`SETTLED` of where it was :data:`SETTLE_WINDOW` s of sim time before,
+    or the last read after :data:`SETTLE_LIMIT` s. The simulation runs on while this waits; ``poll``
+    (wall s) spaces the reads, the condition is on sim time and positions; a simulation whose
+    clock stands still is read at most ``MAX_READS`` times."""
+    wait = threading.Event()
+    start = last = now = read()
+    for _ in range(MAX_READS):
+        now = read()
+        if now["time"] - last["time"] >= SETTLE_WINDOW:
+            if _still_since(last, now) or now["time"] - start["time"] >= SETTLE_LIMIT:
+                return now
+            last = now
+        wait.wait(poll)
+    return now
+
+
+def _still_since(before: Mapping[str, Any], after: Mapping[str, Any]) -> bool:
+    was = {o["name"]: o for o in before["objects"]}
+    for o in after["objects"]:
+        p = was.get(o["name"])
+        if p is not None and math.dist((o["x"], o["y"], o["z"]), (p["x"], p["y"], p["z"])) > SETTLED:
+            return False
+    return True
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
-from ..sim_driver.delivery import Delivery, judge_delivery
+from ..sim_driver.delivery import Delivery, judge_delivery, settled_truth
 from .episode import sim_daemon
 
 #: how long (wall s) a cancelled mission may take to reach its terminal phase
@@ -142,7 +142,7 @@ def run_mission(start: Callable[[str], Mapping[str, Any]], overrides: Mapping[st
                 ended.set()              # it ended before we knew its id (a refusal is an exception)
         timed_out = _wait(daemon, truth, before["time"], ended, t0, wall_timeout, sim_timeout)
         reported.wait(10.0)
-        after = _truth(daemon)
+        after = settled_truth(lambda: _truth(daemon))
         record = daemon.mission.journal.job(job) or {}
         state_dir = daemon.config["daemon"]["state_dir"]
     finally:
