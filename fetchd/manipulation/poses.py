@@ -72,10 +72,11 @@ def carry_yaw(x: float, y: float) -> float:
 
     Why: with the closing line along the base's x axis (yaw 0, as the carry pose had it) a banana
     held on the left stuck out sideways, its tip 0.24 m from the centre, past the 0.175 m body and
-    the planner's margin, at table height; driving through doorways, it caught the frames and
-    turned the base 55° in 1.6 s against its wheels, which broke the map on the way to a person
-    (simulator, random world 12). Laid along the edge, a 0.18 m object held 0.15 m out ends
-    0.18 m from the centre."""
+    the planner's margin, at table height — where door frames and furniture pass. Carrying one
+    so, the base turned 55° in 1.6 s against its wheels while driving straight and the map broke
+    on the way to a person (simulator, random world 12; the likeliest snag is the tip, the contact
+    itself was not captured). Laid along the edge, a 0.18 m object held 0.15 m out ends 0.18 m
+    from the centre."""
     return math.atan2(y, x)
 
 
