@@ -117,6 +117,16 @@ class Effects:
         else:
             raise TypeError(f"not a mission action: {type(a).__name__}")
 
+    def object_lost(self) -> str | None:
+        """Why the carried object is no longer in the hand (the manipulator's fingers' gap test,
+        :meth:`~fetchd.manipulation.manipulator.Manipulator.ensure_still_held`), or None while it
+        is held; the manipulator then forgets it."""
+        try:
+            self.manipulator.ensure_still_held("on the way")
+        except ObjectLost as exc:
+            return str(exc)
+        return None
+
     def person_wanted(self) -> bool:
         """Whether a person search runs (face recognition is then wanted at full rate)."""
         return self._search is not None

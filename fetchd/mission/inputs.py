@@ -266,6 +266,14 @@ class EffectRefused:
 
 
 @dataclass(frozen=True)
+class ObjectLost:
+    """The carried object is no longer in the hand (the fingers' gap says nothing is between
+    them), noticed on the way to the destination; ``reason`` says how it was told."""
+
+    reason: str
+
+
+@dataclass(frozen=True)
 class FaceRecognised:
     """Perception recognised ``name``'s face (at ``position``, world frame, if localised)."""
 
@@ -316,6 +324,6 @@ class Tick:
 
 
 Input = Union[CommandAccepted, CommandRefused, NavResult, NavFallback, ManipProgress, ManipResult,
-              EffectRefused, FaceRecognised, ReleaseRequest, Pull, EStop, EStopReset, Resume, Cancel, Tick]
+              EffectRefused, ObjectLost, FaceRecognised, ReleaseRequest, Pull, EStop, EStopReset, Resume, Cancel, Tick]
 #: inputs that answer an action (they carry its ``seq``)
 EFFECT_INPUTS = (NavResult, NavFallback, ManipProgress, ManipResult, EffectRefused)

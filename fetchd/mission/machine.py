@@ -477,15 +477,36 @@ def _on_manip_result(s: MissionState, inp: I.ManipResult, now: float, out: list)
 
 def _on_refused_effect(s: MissionState, inp: I.EffectRefused, now: float, out: list) -> MissionState:
     if inp.lost:
-        s = dataclasses.replace(s, holding=False)
-        return _fail(s, MissionCause.DROPPED, f"I dropped {_what(s)} on the way: {inp.reason}", now, out,
-                     say=f"I dropped {_what(s)} on the way.")
+        return _dropped(s, inp.reason, now, out)
     if s.phase is Phase.DELIVER and s.stage is Stage.PLACING and _dest(s).kind == "tag":
         # the drop needs the bin's tag in view and the bin in reach (placing refuses an old sighting,
         # since the map may have moved since): go back to the bin, which sights the tag again
         return _reapproach_bin(s, inp.reason, now, out)
     return _fail(s, MissionCause.REFUSED, f"{s.phase.value}: the request could not start: "
                  f"{inp.reason or 'no reason given'}", now, out, say=f"I could not go on with {_what(s)}.")
+
+
+def _on_object_lost(s: MissionState, inp: I.ObjectLost, now: float, out: list) -> MissionState:
+    if s.paused or not s.holding or s.phase is not Phase.RETURN:
+        return s
+    return _dropped(s, inp.reason, now, out)
+
+
+def _dropped(s: MissionState, reason: str, now: float, out: list) -> MissionState:
+    """The object fell out of the hand on the way: it lies near where the robot is, most likely
+    on open floor (easier to grasp than where it was found), so it is searched for and picked up
+    again while ``max_researches`` allows; else the mission fails ``dropped``. Why not fail at
+    once: in the simulator's random worlds 2, 6 and 8 a fetch to a bin or a person ended so, with
+    the object on the floor a few metres from the robot."""
+    s = dataclasses.replace(s, holding=False)
+    if s.researches >= s.config.max_researches:
+        return _fail(s, MissionCause.DROPPED, f"I dropped {_what(s)} on the way: {reason}", now, out,
+                     say=f"I dropped {_what(s)} on the way.")
+    s = dataclasses.replace(s, researches=s.researches + 1, nav_mode=s.start_mode, timer_started=now)
+    _recovery(s, "pick_up_again", s.researches, now, f"dropped on the way: {reason}", out)
+    out.append(A.Say(f"I dropped {_what(s)}; picking it up again."))
+    s = _enter(s, Phase.SEARCH, now, out, "dropped on the way")
+    return _search(s, out)
 
 
 def _on_face(s: MissionState, inp: I.FaceRecognised, now: float, out: list) -> MissionState:
@@ -568,7 +589,7 @@ def _on_tick(s: MissionState, inp: I.Tick, now: float, out: list) -> MissionStat
 _HANDLERS = {
     I.CommandAccepted: _on_command, I.CommandRefused: _on_refused, I.NavResult: _on_nav_result,
     I.NavFallback: _on_nav_fallback, I.ManipProgress: _on_manip_progress, I.ManipResult: _on_manip_result,
-    I.EffectRefused: _on_refused_effect, I.FaceRecognised: _on_face, I.ReleaseRequest: _on_release,
+    I.EffectRefused: _on_refused_effect, I.ObjectLost: _on_object_lost, I.FaceRecognised: _on_face, I.ReleaseRequest: _on_release,
     I.Pull: _on_release, I.EStop: _on_estop, I.EStopReset: _on_estop_reset, I.Resume: _on_resume,
     I.Cancel: _on_cancel, I.Tick: _on_tick,
 }

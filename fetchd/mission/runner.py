@@ -31,6 +31,7 @@ from . import machine
 from .command import Command, Destination, ParseError
 from .effects import Deferred, Effects
 from .journal import Journal, default_path
+from .phases import Phase
 from .report import write_report
 
 log = logging.getLogger(__name__)
@@ -204,10 +205,22 @@ class MissionRunner:
                 else:
                     self._step(inp)
                     if isinstance(inp, I.Tick):
+                        self._watch_held()
                         self._start_next()
             except Exception:
                 log.exception("mission step failed; stopping the mission")
                 self._abort("internal error in the mission runner")
+
+    def _watch_held(self) -> None:
+        """On the way to the destination, once a tick: is the object still in the hand? A drop
+        noticed only at the delivery wasted the rest of the trip (a 600 s search for a person
+        with the banana on the floor behind, simulator)."""
+        s = self.state
+        if s is None or s.terminal or s.paused or not s.holding or s.phase is not Phase.RETURN:
+            return
+        why = self.effects.object_lost()
+        if why is not None:
+            self._step(I.ObjectLost(why))
 
     def _start_next(self) -> None:
         with self._lock:

@@ -78,15 +78,39 @@ def test_a_drop_whose_tag_stays_out_of_view_or_out_of_reach_goes_back_to_the_bin
 
 
 @pytest.mark.parametrize("dest", [dict(kind="tag", tag_id=2), dict(kind="home")])
-def test_an_object_that_fell_out_on_the_way_ends_dropped_never_delivered(dest):
-    run = Run()
+def test_an_object_found_gone_at_the_delivery_is_picked_up_again_then_ends_dropped(dest):
+    """The place finds the hand empty: never delivered. While re-searches remain the object is
+    searched for (it lies near, on the floor) and grasped again, then carried on; with none left
+    the mission ends ``dropped``."""
+    run = Run({"max_researches": 1})
     run.accept(command("banana", **dest))
     run.grasp_to_held()
+    run.feed(I.NavResult(run.seq, True, None, "reached"))
+    said = run.feed(I.EffectRefused(run.seq, "place: the fingers have closed to 35 mm", lost=True))
+    assert run.state.phase is Phase.SEARCH and not run.state.holding and run.state.researches == 1
+    assert run.one(A.StartApproach).target == "banana"
+    assert any(isinstance(a, A.Say) and "picking it up again" in a.text for a in said)
+    run.grasp_to_held()
+    assert run.state.phase is Phase.RETURN and run.state.holding
     run.feed(I.NavResult(run.seq, True, None, "reached"))
     run.feed(I.EffectRefused(run.seq, "place: the fingers have closed to 35 mm", lost=True))
     out = run.state.outcome
     assert run.state.phase is Phase.FAILED and out.cause is MissionCause.DROPPED
     assert "dropped the banana on the way" in out.reason and not run.state.holding
+
+
+def test_a_drop_noticed_on_the_way_goes_back_for_the_object_at_once():
+    """The runner's watch feeds ObjectLost while RETURN carries the object: the trip stops and the
+    object is searched for again (in the command's mode); outside RETURN it means nothing."""
+    run = Run({"max_researches": 2})
+    run.accept(command("banana", "person", name="alice"))
+    assert run.feed(I.ObjectLost("the fingers closed on nothing")) == []          # SEARCH: not held
+    run.grasp_to_held()
+    assert run.state.phase is Phase.RETURN
+    run.feed(I.ObjectLost("on the way: the fingers closed to 30 mm"))
+    assert run.state.phase is Phase.SEARCH and not run.state.holding
+    assert run.one(A.StartApproach).target == "banana" and run.state.nav_mode == "mapped"
+    assert run.feed(I.ObjectLost("again")) == [] and run.state.researches == 1
 
 
 def test_home_delivery_goes_to_the_pose_at_command_time_and_places_on_the_floor():

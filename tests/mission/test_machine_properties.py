@@ -42,7 +42,7 @@ def _seq(state, own, other):
 def makers(draw):
     """One input as a function of the state (so most effect inputs answer the awaited effect)."""
     kind = draw(st.sampled_from(["accept", "accept", "refused", *["answer"] * 12, "nav", "nav", "fallback",
-                                 "progress", "progress", "manip", "manip", "effect_refused", "face", "release",
+                                 "progress", "progress", "manip", "manip", "effect_refused", "lost", "face", "release",
                                  "pull", "estop", "estop", "reset", "reset", "resume", "resume", "cancel", "tick", "tick"]))
     own, other = draw(own_seq), draw(other_seq)
     if kind == "answer":
@@ -69,6 +69,8 @@ def makers(draw):
     if kind == "effect_refused":          # rarely the awaited effect's: it ends the mission at once
         own = draw(st.sampled_from([True, False, False, False]))
         return lambda s: I.EffectRefused(_seq(s, own, other), "busy")
+    if kind == "lost":
+        return lambda s: I.ObjectLost("the fingers closed on nothing")
     if kind == "face":
         name = draw(st.sampled_from(["Alice", "bob"]))
         return lambda s: I.FaceRecognised(name, (3.0, 3.0))
