@@ -39,6 +39,7 @@ from .ik import Unreachable
 from .job import ManipJob
 from .looking import world_to_base
 from .motion import ArmMove, Progress
+from .poses import carry_yaw
 from .outcome import Cause, ObjectLost, Result
 from .verify import Vote, aperture_signal
 
@@ -244,7 +245,13 @@ class PlacePhases:
         if job.move is None:
             try:
                 if not job.line:
-                    job.line = self._place_line(job.place_point, self._held_yaw() + PLACE_YAWS)
+                    # the closing line along the line from the body's centre, as in the carry pose
+                    # and a bin drop: a long object then lies across the robot's front rather than
+                    # pointing back at the body, its near end 0.21 m from the centre at the 0.30 m
+                    # place point (a banana placed "on the floor" in random world 10 was judged
+                    # resting 0.11 m up, the height of the base's top: the likeliest support)
+                    x, y, _ = job.place_point
+                    job.line = self._place_line(job.place_point, (carry_yaw(x, y),) + self._held_yaw() + PLACE_YAWS)
             except PlaceError as exc:
                 self._finish(Result.FAILED, Cause.OUT_OF_REACH, str(exc))
                 return

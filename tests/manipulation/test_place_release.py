@@ -96,6 +96,20 @@ def test_a_drop_aims_at_the_bins_middle_above_the_rim_with_the_closing_line_at_t
     assert math.sin(yaw - math.atan2(y, x)) == pytest.approx(0.0, abs=1e-6)
 
 
+def test_a_floor_place_lays_a_long_object_across_the_robot_s_front(tmp_path):
+    """The held grasp's yaw (here 60°, from where the object was picked) would set the object down
+    pointing back at the body; the floor place closes along the line from the body's centre first,
+    as the carry pose and a bin drop do, so a long object lies across the front."""
+    rig = _holding(tmp_path)
+    rig.manip.holding = {**rig.manip.holding, "plan": {**rig.manip.holding["plan"], "yaw": math.radians(60.0)}}
+    rig.manip.place(point=(0.30, 0.05, 0.0))
+    job = rig.manip._job
+    rig.manip._phase_place_above(job, None, None, rig.clock.now())      # plans the descent
+    assert job.line, "the descent onto the point is planned"
+    assert math.sin(job.line[-1].yaw - math.atan2(0.05, 0.30)) == pytest.approx(0.0, abs=1e-6)
+    assert _run(rig)["result"] == "placed"
+
+
 def test_a_bin_at_the_edge_of_reach_gets_a_nearer_drop_never_a_lower_one(tmp_path):
     rig = _holding(tmp_path, tag=(0.34, 0.0, 0.15))
     rig.manip.place(target="tag:0")
