@@ -72,13 +72,15 @@ def travel_room(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[float] | N
     room for a square front. Facing a table edge 25° off square, the corridor's corner meets the
     edge some centimetres before the round body would, and a grasp's creep stopped there left
     the banana 1° past the wrist's limit (simulator, random world 3). For a point at (x, y) ahead
-    with |y| < r the disc touches it after x − √(r² − y²); points inside the disc are the robot."""
+    with |y| < r the disc touches it after x − √(r² − y²). Points no further ahead than the
+    radius are the robot itself, as in the corridor: the camera looking down sees its own front
+    corners, and counting those (outside the disc, inside x ≤ r) stopped every creep at once."""
     cfg = section(cfg)
     base = _base_points(frame, exclude_box, stride)
     r = cfg.robot_radius
     x, y = base[0], base[1]
     band = (base[2] >= cfg.obstacle_min_z) & (base[2] <= cfg.obstacle_max_z)
-    ahead = band & (x > 0.0) & (np.abs(y) < r) & (x * x + y * y > r * r)
+    ahead = band & (x > r) & (np.abs(y) < r)
     if not ahead.any():
         return math.inf
     return float(np.min(x[ahead] - np.sqrt(r * r - y[ahead] ** 2)))
