@@ -39,7 +39,6 @@ from .ik import Unreachable
 from .job import ManipJob
 from .looking import world_to_base
 from .motion import ArmMove, Progress
-from .poses import carry_yaw
 from .outcome import Cause, ObjectLost, Result
 from .verify import Vote, aperture_signal
 
@@ -245,13 +244,14 @@ class PlacePhases:
         if job.move is None:
             try:
                 if not job.line:
-                    # the closing line along the line from the body's centre, as in the carry pose
-                    # and a bin drop: a long object then lies across the robot's front rather than
+                    # the closing line along the line from the body's centre, as a bin drop's points
+                    # at the bin: a long object then lies across the robot's front rather than
                     # pointing back at the body, its near end 0.21 m from the centre at the 0.30 m
                     # place point (a banana placed "on the floor" in random world 10 was judged
                     # resting 0.11 m up, the height of the base's top: the likeliest support)
                     x, y, _ = job.place_point
-                    job.line = self._place_line(job.place_point, (carry_yaw(x, y),) + self._held_yaw() + PLACE_YAWS)
+                    bearing = math.atan2(y, x)
+                    job.line = self._place_line(job.place_point, (bearing,) + self._held_yaw() + PLACE_YAWS)
             except PlaceError as exc:
                 self._finish(Result.FAILED, Cause.OUT_OF_REACH, str(exc))
                 return

@@ -9,8 +9,7 @@ different arm gets poses that mean the same thing.
   robot drives.
 * ``carry`` — pointing down with the grasp point ``carry_height`` above the
   floor beside the body, on the left (the waist turned a quarter turn), as
-  near the body as the arm allows with its joints well inside their limits,
-  the fingers closing along the line from the centre (:func:`carry_yaw`): a
+  near the body as the arm allows with its joints well inside their limits: a
   held object stays inside the footprint and in the camera's view (the head
   pans to it for the between-the-fingers check), and it does not hang between
   the camera and the place it was taken from, which the "moved" check looks at.
@@ -65,21 +64,6 @@ def _clamped(description: RobotDescription, angles: Mapping[str, float]) -> dict
     return out
 
 
-def carry_yaw(x: float, y: float) -> float:
-    """The fingers' closing line for a hand carried at (x, y) in the base frame: along the line from
-    the body's centre to the hand, so a long object (gripped across its width) lies along the body's
-    edge, not across it.
-
-    Why: with the closing line along the base's x axis (yaw 0, as the carry pose had it) a banana
-    held on the left stuck out sideways, its tip 0.24 m from the centre, past the 0.175 m body and
-    the planner's margin, at table height — where door frames and furniture pass. Carrying one
-    so, the base turned 55° in 1.6 s against its wheels while driving straight and the map broke
-    on the way to a person (simulator, random world 12; the likeliest snag is the tip, the contact
-    itself was not captured). Laid along the edge, a 0.18 m object held 0.15 m out ends 0.18 m
-    from the centre."""
-    return math.atan2(y, x)
-
-
 @lru_cache(maxsize=16)
 def _carry(description: RobotDescription, height: float) -> tuple[tuple[str, float], ...]:
     ik = TopDownIK(description.arm)
@@ -88,7 +72,7 @@ def _carry(description: RobotDescription, height: float) -> tuple[tuple[str, flo
     for k in range(40):
         side = CARRY_MIN_SIDE + 0.01 * k
         try:
-            sol = ik.solve((waist_x, side, height), carry_yaw(waist_x, side))
+            sol = ik.solve((waist_x, side, height), 0.0)
         except Unreachable:
             continue
         if sol.margin >= CARRY_MARGIN:

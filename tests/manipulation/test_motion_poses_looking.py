@@ -80,18 +80,6 @@ def test_named_poses_mean_what_they_say():
         named_pose(DEFAULT, "wave")
 
 
-def test_a_long_object_in_the_carry_pose_lies_along_the_body_s_edge():
-    """A banana (0.18 m) gripped across its width lies at right angles to the closing line (the
-    gripper's y axis) and to the fingers: carried at the default height (what the robot drives
-    with; a raised carry is tucked down to it), both its ends stay within 1 cm of the 0.175 m
-    footprint (with the closing line along the base's x axis, one end was 0.24 m out, sideways)."""
-    from fetchd.description import grasp_pose
-    t = grasp_pose(DEFAULT.arm, named_pose(DEFAULT, "carry", 0.30))
-    along = np.cross(t[:3, 0], t[:3, 1])
-    ends = [t[:2, 3] + k * 0.09 * along[:2] / np.linalg.norm(along[:2]) for k in (1, -1)]
-    assert all(math.hypot(*e) <= DEFAULT.base.footprint_radius + 0.01 for e in ends), ends
-
-
 @pytest.mark.parametrize("point", [(0.35, 0.0, 0.02), (0.6, 0.1, 0.3), (1.5, -0.2, 0.0), (0.3, 0.0, 0.45)])
 def test_look_tilt_puts_the_point_on_the_middle_row(point):
     tilt = look_tilt(DEFAULT, point)

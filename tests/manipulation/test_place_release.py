@@ -99,7 +99,7 @@ def test_a_drop_aims_at_the_bins_middle_above_the_rim_with_the_closing_line_at_t
 def test_a_floor_place_lays_a_long_object_across_the_robot_s_front(tmp_path):
     """The held grasp's yaw (here 60°, from where the object was picked) would set the object down
     pointing back at the body; the floor place closes along the line from the body's centre first,
-    as the carry pose and a bin drop do, so a long object lies across the front."""
+    as a bin drop does, so a long object lies across the front."""
     rig = _holding(tmp_path)
     rig.manip.holding = {**rig.manip.holding, "plan": {**rig.manip.holding["plan"], "yaw": math.radians(60.0)}}
     rig.manip.place(point=(0.30, 0.05, 0.0))
