@@ -245,8 +245,8 @@ class PlacePhases:
             try:
                 if not job.line:
                     # the closing line along the line from the body's centre, as a bin drop's points
-                    # at the bin: a long object then lies across the robot's front rather than
-                    # pointing back at the body, its near end 0.21 m from the centre at the 0.30 m
+                    # at the bin (_bin_plan): a long object then lies across the robot's front rather
+                    # than pointing back at the body, its near end 0.21 m from the centre at the 0.30 m
                     # place point (a banana placed "on the floor" in random world 10 was judged
                     # resting 0.11 m up, the height of the base's top: the likeliest support)
                     x, y, _ = job.place_point

@@ -486,10 +486,14 @@ def _on_refused_effect(s: MissionState, inp: I.EffectRefused, now: float, out: l
                  f"{inp.reason or 'no reason given'}", now, out, say=f"I could not go on with {_what(s)}.")
 
 
+def carrying(s: MissionState) -> bool:
+    """Whether the mission is on its way with the object in the hand (and not paused): when a drop
+    noticed by the runner's watch (:class:`~.inputs.ObjectLost`) means something."""
+    return not s.terminal and not s.paused and s.holding and s.phase is Phase.RETURN
+
+
 def _on_object_lost(s: MissionState, inp: I.ObjectLost, now: float, out: list) -> MissionState:
-    if s.paused or not s.holding or s.phase is not Phase.RETURN:
-        return s
-    return _dropped(s, inp.reason, now, out)
+    return _dropped(s, inp.reason, now, out) if carrying(s) else s
 
 
 def _dropped(s: MissionState, reason: str, now: float, out: list) -> MissionState:

@@ -31,7 +31,6 @@ from . import machine
 from .command import Command, Destination, ParseError
 from .effects import Deferred, Effects
 from .journal import Journal, default_path
-from .phases import Phase
 from .report import write_report
 
 log = logging.getLogger(__name__)
@@ -215,8 +214,7 @@ class MissionRunner:
         """On the way to the destination, once a tick: is the object still in the hand? A drop
         noticed only at the delivery wasted the rest of the trip (a 600 s search for a person
         with the banana on the floor behind, simulator)."""
-        s = self.state
-        if s is None or s.terminal or s.paused or not s.holding or s.phase is not Phase.RETURN:
+        if self.state is None or not machine.carrying(self.state):
             return
         why = self.effects.object_lost()
         if why is not None:

@@ -513,13 +513,13 @@ class MappedBehaviours:
         elif now - job.creep_since > CREEP_TIMEOUT:
             return failed(Cause.UNREACHABLE, f"cannot get closer than {distance:.2f} m to the "
                                              f"target (standoff {target_standoff:g} m)")
-        if (gap := room) < self.cfg.closing_gap:
+        if room < self.cfg.closing_gap:
             # the target stands on or behind something (its table's edge): this is as near as the
             # base goes with room for the arm to unfold; near enough for the arm, it is reached
             if distance <= target_standoff + CLOSING_REACH:
                 return stop("reached", f"target {distance:.2f} m away by its estimate: as near as the "
-                                       f"obstacle {gap:.2f} m ahead of the body allows")
-            return stop("stop", f"obstacle {gap:.2f} m ahead of the body while closing in, "
+                                       f"obstacle {room:.2f} m ahead of the body allows")
+            return stop("stop", f"obstacle {room:.2f} m ahead of the body while closing in, "
                                 f"{distance:.2f} m from the target")
         angular = max(-0.5, min(0.5, self.cfg.heading_gain * bearing))
         linear = CREEP_SPEED if abs(bearing) < 0.3 else 0.0

@@ -73,8 +73,8 @@ def travel_room(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[float] | N
     edge some centimetres before the round body would, and a grasp's creep stopped there left
     the banana 1° past the wrist's limit (simulator, random world 3). For a point at (x, y) ahead
     with |y| < r the disc touches it after x − √(r² − y²). Points no further ahead than the
-    radius are the robot itself, as in the corridor: the camera looking down sees its own front
-    corners, and counting those (outside the disc, inside x ≤ r) stopped every creep at once."""
+    radius are the robot itself, as in the corridor (the camera looking down sees the robot's
+    own front)."""
     cfg = section(cfg)
     base = _base_points(frame, exclude_box, stride)
     r = cfg.robot_radius

@@ -39,6 +39,7 @@ HANDOVER_RADIUS = 1.2
 #: sim time, or after SETTLE_LIMIT s: a banana released over a bin was once judged in mid-fall,
 #: 8 cm from the bin's centre and above its rim, "outside" a bin it then fell into
 SETTLED, SETTLE_WINDOW, SETTLE_LIMIT = 0.005, 0.5, 3.0
+#: reads of the truth at most, for a simulation whose clock stands still
 MAX_READS = 600
 #: a bin of which the truth gives no size has the simulator's default
 DEFAULT_BIN_SIZE: tuple[float, float, float] = BinSpec.size
