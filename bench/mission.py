@@ -15,11 +15,16 @@ from the job's journal; recoveries (vision fallbacks, re-searches,
 re-grasps) are counted from the journal too. The realism knobs (``--knobs
 on``: camera latency, misregistration, odometry drift) are bench/nav_worlds.py's.
 Detection is the simulator's ground truth unless ``--model`` names a YOLO .onnx
-file. Each episode has a budget of ``--sim-timeout`` seconds of sim time, so a
+file. The camera is 320×240 to keep the bench fast, except in the person
+episodes (``--person-camera``, 640×480, the product's default): measured here,
+the tiny renderer's 320×240 face is too coarse for dlib's locator at any
+distance the head can frame it (at 1.0 m the face leaves the top of the frame),
+while at 640×480 it is found 0–30° off its facing at 1.5 m. Each episode has a budget of ``--sim-timeout`` seconds of sim time, so a
 loaded machine changes how long the bench takes, not its results.
 
     .venv/bin/python bench/mission.py [--seeds 1-6] [--nav mapped|vision] [--knobs off|on] [--jobs 2]
                                       [--object banana] [--model M] [--camera 320x240]
+                                      [--person-camera 640x480]
                                       [--sim-timeout 2400] [--set section.key=value ...]
 
 Peers on record (printed with the results): OK-Robot 58.5 % end to end in real
@@ -70,6 +75,8 @@ def main() -> int:
     ap.add_argument("--object", default="banana", help="the object to fetch (a class every random world has)")
     ap.add_argument("--model", default="", help="YOLO .onnx file (default: the sim's ground-truth detector)")
     ap.add_argument("--camera", default="320x240", help="camera resolution WxH")
+    ap.add_argument("--person-camera", default="640x480",
+                    help="camera resolution WxH of the episodes that deliver to a person")
     ap.add_argument("--jobs", type=int, default=1, help="episodes at once, each in its own worker process")
     ap.add_argument("--sim-timeout", type=float, default=2400.0, help="per episode, seconds of sim time")
     ap.add_argument("--wall-timeout", type=float, default=3600.0, help="per episode, seconds (a safety net)")
@@ -80,10 +87,12 @@ def main() -> int:
     args = ap.parse_args()
     if args.worker:
         return _worker(json.loads(args.worker))
-    try:
-        width, height = (int(v) for v in args.camera.lower().split("x"))
-    except ValueError:
-        ap.error(f"--camera {args.camera!r}: expected WIDTHxHEIGHT, e.g. 320x240")
+    cameras = {}
+    for name, value in (("--camera", args.camera), ("--person-camera", args.person_camera)):
+        try:
+            cameras[name] = _resolution(value)
+        except ValueError:
+            ap.error(f"{name} {value!r}: expected WIDTHxHEIGHT of positive integers, e.g. 320x240")
     try:
         seeds = parse_seeds(args.seeds)
         extra = parse_sets(args.set)
@@ -98,13 +107,15 @@ def main() -> int:
         for nav in args.nav:
             for seed in seeds:
                 kind, to = destination(seed)
+                width, height = cameras["--person-camera" if kind == "person" else "--camera"]
                 over = {"sim": dict(KNOBS) if knobs == "on" else {}, **{k: dict(v) for k, v in extra.items()}}
                 if args.model:
                     over.setdefault("perception", {})["model"] = str(Path(args.model).resolve())
                 tasks.append({"seed": seed, "nav": nav, "knobs": knobs, "kind": kind, "object": args.object,
                               "to": to, "width": width, "height": height, "extra": over,
                               "sim_timeout": args.sim_timeout, "wall_timeout": args.wall_timeout})
-    print(f"detector: {args.model or 'sim ground truth'}; camera {width}x{height}; {len(tasks)} episodes, "
+    print(f"detector: {args.model or 'sim ground truth'}; camera {args.camera} "
+          f"({args.person_camera} to a person); {len(tasks)} episodes, "
           f"{args.jobs} at once; budget {args.sim_timeout:g} s of sim time each; fetch the {args.object}",
           flush=True)
     print(f"{'seed':>4} {'nav':6} {'knobs':5} {'to':6} {'ok':3} {'result':9} {'cause':14} {'ended in':12} "
@@ -117,6 +128,14 @@ def main() -> int:
         Path(args.json).write_text(json.dumps([{"task": t, "episode": r} for t, r in rows], indent=1, default=str))
     _summary(rows, args)
     return 0
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    """``"320x240"`` -> (320, 240); ValueError unless two positive integers."""
+    width, height = (int(v) for v in text.lower().split("x"))
+    if width <= 0 or height <= 0:
+        raise ValueError(text)
+    return width, height
 
 
 # -- workers -------------------------------------------------------------------------------------
