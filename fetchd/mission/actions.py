@@ -5,7 +5,7 @@ sequences and no robot), and the runner is the one place that touches the
 navigator, the manipulator and speech. How each maps onto the daemon:
 
 =================  ===========================================================
-``StartApproach``  ``navigator.approach(target, mode)``; its ``navigation``
+``StartApproach``  ``navigator.approach(target, mode, near)``; its ``navigation``
                    result comes back as :class:`~.inputs.NavResult`
 ``GoTo``           ``navigator.goto(x, y)`` (the home pose; heading advisory)
 ``StartGrasp``     ``manipulator.grasp(target)``; progress events come back as
@@ -38,8 +38,9 @@ from .outcome import MissionOutcome
 @dataclass(frozen=True)
 class StartApproach:
     """Search for ``target`` (Target text: a class, ``person:NAME``, ``tag:ID``) and approach
-    it in ``mode``. ``near`` is the last sighting (world x, y): where a re-search should look
-    first (perception's tracker already holds it; a navigator that takes a hint uses it)."""
+    it in ``mode``. ``near`` is the last sighting (world x, y), or where the object was dropped:
+    a mapped search that starts next to it looks round with the head down first (see
+    :meth:`~fetchd.navigation.navigator.Navigator.approach`)."""
 
     seq: int
     target: str

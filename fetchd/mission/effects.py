@@ -76,7 +76,8 @@ class Effects:
             seq = getattr(action, "seq", None)
             log.warning("mission: %s refused: %s", type(action).__name__, exc)
             if seq is not None:
-                self.feed(I.EffectRefused(seq, str(exc), lost=isinstance(exc, ObjectLost)))
+                lost = isinstance(exc, ObjectLost)
+                self.feed(I.EffectRefused(seq, str(exc), lost=lost, where=self.position() if lost else None))
 
     def _run(self, a) -> None:
         if isinstance(a, A.StartApproach):
@@ -89,7 +90,7 @@ class Effects:
                 with self._lock:
                     self._search = search
             else:
-                self.navigator.approach(a.target, a.mode)
+                self.navigator.approach(a.target, a.mode, near=a.near)
             self._arm_nav((a.seq, a.target))
         elif isinstance(a, A.GoTo):
             self._arm_nav(None)
@@ -126,6 +127,11 @@ class Effects:
         except ObjectLost as exc:
             return str(exc)
         return None
+
+    def position(self) -> tuple[float, float]:
+        """The robot's position (world x, y): where a dropped object is to be looked for."""
+        pose = self.robot.pose
+        return (pose.x, pose.y)
 
     def person_wanted(self) -> bool:
         """Whether a person search runs (face recognition is then wanted at full rate)."""

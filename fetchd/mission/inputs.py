@@ -255,22 +255,30 @@ class ManipResult:
 @dataclass(frozen=True)
 class EffectRefused:
     """The runner could not start the action ``seq`` (its request raised: busy, bad point...);
-    ``lost``: because the object it was to deliver is no longer in the hand."""
+    ``lost``: because the object it was to deliver is no longer in the hand, and ``where`` the
+    robot's position then (world x, y), near which it fell."""
 
     seq: int
     reason: str
     lost: bool = False
+    where: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         _seq(self.seq)
+        object.__setattr__(self, "where", _point(self.where, "drop position"))
 
 
 @dataclass(frozen=True)
 class ObjectLost:
     """The carried object is no longer in the hand (the fingers' gap says nothing is between
-    them), noticed on the way to the destination; ``reason`` says how it was told."""
+    them), noticed on the way to the destination; ``reason`` says how it was told, ``where`` is
+    the robot's position then (world x, y): the object lies near it."""
 
     reason: str
+    where: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "where", _point(self.where, "drop position"))
 
 
 @dataclass(frozen=True)

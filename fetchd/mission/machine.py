@@ -477,7 +477,7 @@ def _on_manip_result(s: MissionState, inp: I.ManipResult, now: float, out: list)
 
 def _on_refused_effect(s: MissionState, inp: I.EffectRefused, now: float, out: list) -> MissionState:
     if inp.lost:
-        return _dropped(s, inp.reason, now, out)
+        return _dropped(s, inp.reason, inp.where, now, out)
     if s.phase is Phase.DELIVER and s.stage is Stage.PLACING and _dest(s).kind == "tag":
         # the drop needs the bin's tag in view and the bin in reach (placing refuses an old sighting,
         # since the map may have moved since): go back to the bin, which sights the tag again
@@ -493,16 +493,18 @@ def carrying(s: MissionState) -> bool:
 
 
 def _on_object_lost(s: MissionState, inp: I.ObjectLost, now: float, out: list) -> MissionState:
-    return _dropped(s, inp.reason, now, out) if carrying(s) else s
+    return _dropped(s, inp.reason, inp.where, now, out) if carrying(s) else s
 
 
-def _dropped(s: MissionState, reason: str, now: float, out: list) -> MissionState:
-    """The object fell out of the hand on the way: it lies near where the robot is, most likely
-    on open floor (easier to grasp than where it was found), so it is searched for and picked up
-    again while ``max_researches`` allows; else the mission fails ``dropped``. Why not fail at
-    once: in the simulator's random worlds 2, 6 and 8 a fetch to a bin or a person ended so, with
-    the object on the floor a few metres from the robot."""
-    s = dataclasses.replace(s, holding=False)
+def _dropped(s: MissionState, reason: str, where: tuple[float, float] | None, now: float,
+             out: list) -> MissionState:
+    """The object fell out of the hand on the way: it lies near where the robot is (``where``,
+    which becomes the sighting the search starts from: the navigator looks there with the head
+    down first), most likely on open floor (easier to grasp than where it was found), so it is
+    searched for and picked up again while ``max_researches`` allows; else the mission fails
+    ``dropped``. Why not fail at once: in the simulator's random worlds 2, 6 and 8 a fetch to a
+    bin or a person ended so, with the object on the floor a few metres from the robot."""
+    s = dataclasses.replace(s, holding=False, last_sighting=where or s.last_sighting)
     if s.researches >= s.config.max_researches:
         return _fail(s, MissionCause.DROPPED, f"I dropped {_what(s)} on the way: {reason}", now, out,
                      say=f"I dropped {_what(s)} on the way.")

@@ -218,7 +218,7 @@ class MissionRunner:
             return
         why = self.effects.object_lost()
         if why is not None:
-            self._step(I.ObjectLost(why))
+            self._step(I.ObjectLost(why, self.effects.position()))
 
     def _start_next(self) -> None:
         with self._lock:

@@ -68,6 +68,8 @@ APPROACH_TIGHT_SLACK, APPROACH_REACH_SLACK = 0.1, 0.35
 MAX_TRAVEL_STOPS = 8
 #: times an approach that lost sight of its target restarts from perception's estimate
 MAX_APPROACH_RESTARTS = 3
+#: the phases of a job turning in place to look around (see MappedBehaviours._scan)
+SCANS = ("near_scan", "scan")
 #: times a goto or home backs straight out of the inflated margin (BACKUP_TIME each) before planning
 MAX_BACKOUTS = 3
 
@@ -82,20 +84,24 @@ class MappedBehaviours:
     """The navigator's mapped-mode controllers (see the module docstring)."""
 
     def _scan(self, job: Job, pose: Pose2D) -> Command | None:
-        """A 360-degree turn in place (so the map starts with a full view); None when done."""
+        """A 360-degree turn in place (so the map starts with a full view); None when done. A
+        ``near_scan`` (the head down at the target's near tilt) comes first where the target is
+        believed to lie within NEAR_RANGE; the ordinary scan follows it."""
         if job.last_theta is not None:
             job.scanned += abs(wrap_angle(pose.theta - job.last_theta))
         job.last_theta = pose.theta
         if job.scanned >= 2 * math.pi:
-            job.phase, job.scanned, job.last_theta = "explore", 0.0, None
-            return None
+            job.phase = "scan" if job.phase == "near_scan" else "explore"
+            job.scanned, job.last_theta = 0.0, None
+            return None if job.phase == "explore" else stop("stop", "near scan done; scanning farther")
+        what = "near scan, head down" if job.phase == "near_scan" else "scan"
         return Command("drive", 0.0, self.cfg.vision_scan_rate * 1.6,
                        self.cfg.command_duration,
-                       f"360-degree scan ({math.degrees(job.scanned):.0f} deg)")
+                       f"360-degree {what} ({math.degrees(job.scanned):.0f} deg)")
 
     def _explore(self, job: Job, pose: Pose2D, now: float, clearance: float,
                  sighting_xy: tuple[float, float] | None) -> Command:
-        if job.phase == "scan":
+        if job.phase in SCANS:
             cmd = self._scan(job, pose)
             if cmd is not None:
                 return cmd
@@ -335,7 +341,7 @@ class MappedBehaviours:
         if confirmed is None and approach.state == "idle":
             seen = sighting.world if sighting is not None else None
             return self._explore(job, pose, now, forward_clearance(frame, self.cfg).distance, seen)
-        if job.phase in ("scan", "explore"):
+        if job.phase in (*SCANS, "explore"):
             job.phase = "approach"
             self.robot.stop_base()
         if job.creep_best is not None and approach.goal is not None:

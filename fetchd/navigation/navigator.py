@@ -58,7 +58,7 @@ from .params import section, with_clearance
 from .reactive import forward_clearance
 from .sighting import Sighting
 from .stall import StallWatch
-from .target_kinds import kind_of
+from .target_kinds import NEAR_RANGE, kind_of
 from .vision import VisionNavigator
 
 log = logging.getLogger(__name__)
@@ -146,7 +146,13 @@ class Navigator(MappedBehaviours):
             return lookout_scores(self.grid, [(float(x), float(y)) for x, y in spots],
                                   (float(towards[0]), float(towards[1])))
 
-    def approach(self, target: Target | str, mode: str | None = None) -> dict:
+    def approach(self, target: Target | str, mode: str | None = None,
+                 near: tuple[float, float] | None = None) -> dict:
+        """Search for ``target`` and approach it in ``mode``. ``near`` (map x, y): where the
+        target is believed to lie. A mapped approach starting within NEAR_RANGE of it looks
+        round with the head down first (a ``near_scan``): an object the hand dropped, or one a
+        failed grasp knocked, lies closer than the search tilt's view of the floor begins
+        (about 0.6 m out, with the camera 0.55 m up)."""
         mode = mode or self.cfg.mode
         if mode not in ("mapped", "vision"):
             raise NavigationError(f"navigation mode {mode!r}: must be 'mapped' or 'vision'")
@@ -154,8 +160,18 @@ class Navigator(MappedBehaviours):
             target = Target.parse(target)
         except TargetError as exc:
             raise NavigationError(str(exc)) from None
+        if near is not None:
+            try:
+                near = (float(near[0]), float(near[1]))
+            except (TypeError, ValueError, IndexError):
+                raise NavigationError(f"near {near!r}: expected a map point (x, y) in metres") from None
+            if not all(math.isfinite(v) for v in near):
+                raise NavigationError(f"near {near!r}: expected finite metres")
         with self._lock:
-            self._begin(Job("approach", mode, target=target))
+            pose = self.robot.pose
+            close = near is not None and math.hypot(near[0] - pose.x, near[1] - pose.y) <= NEAR_RANGE
+            self._begin(Job("approach", mode, target=target,
+                            phase="near_scan" if close and mode == "mapped" else "scan"))
             self._approach = Approach(self._aim_config(target))
             self._vision = (VisionNavigator(self._aim_config(target), search_tilt=kind_of(target, self.cfg).tilt)
                             if mode == "vision" else None)
@@ -244,7 +260,7 @@ class Navigator(MappedBehaviours):
         now = self.clock.now()
         if job.kind == "approach" and job.mode != "vision":
             kind = kind_of(job.target, self.cfg)
-            self._tilt(job, kind.scan_tilt if job.phase == "scan" else kind.drive_tilt)
+            self._tilt(job, {"near_scan": kind.near_tilt, "scan": kind.scan_tilt}.get(job.phase, kind.drive_tilt))
         if now < job.recover_until:
             backing = self._backing(job, pose, now)
             if backing is not None:

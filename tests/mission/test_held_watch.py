@@ -24,8 +24,9 @@ class _Manipulator:
 
 
 def _effects(lost):
-    e = Effects.__new__(Effects)          # only the manipulator is used by the check
+    e = Effects.__new__(Effects)          # only the manipulator and the pose are used by the check
     e.manipulator = _Manipulator(lost)
+    e.robot = SimpleNamespace(pose=SimpleNamespace(x=2.5, y=-1.0, theta=0.3))
     return e
 
 
@@ -47,6 +48,7 @@ def test_a_drop_on_the_way_is_fed_to_the_machine_and_a_held_object_is_not():
     runner, fed = _runner_in_return("the fingers closed to 30 mm")
     MissionRunner._watch_held(runner)
     assert len(fed) == 1 and isinstance(fed[0], I.ObjectLost) and "30 mm" in fed[0].reason
+    assert fed[0].where == (2.5, -1.0)          # where the robot was: the object lies near
     runner, fed = _runner_in_return(None)
     MissionRunner._watch_held(runner)
     assert fed == []

@@ -107,10 +107,27 @@ def test_a_drop_noticed_on_the_way_goes_back_for_the_object_at_once():
     assert run.feed(I.ObjectLost("the fingers closed on nothing")) == []          # SEARCH: not held
     run.grasp_to_held()
     assert run.state.phase is Phase.RETURN
-    run.feed(I.ObjectLost("on the way: the fingers closed to 30 mm"))
+    run.feed(I.ObjectLost("on the way: the fingers closed to 30 mm", where=(3.5, -2.0)))
     assert run.state.phase is Phase.SEARCH and not run.state.holding
-    assert run.one(A.StartApproach).target == "banana" and run.state.nav_mode == "mapped"
+    search = run.one(A.StartApproach)
+    assert search.target == "banana" and run.state.nav_mode == "mapped"
+    assert search.near == (3.5, -2.0)           # it fell near where the robot was, not where it was found
     assert run.feed(I.ObjectLost("again")) == [] and run.state.researches == 1
+
+
+def test_a_drop_found_at_the_delivery_is_searched_for_where_the_robot_stands():
+    run = Run({"max_researches": 1})
+    run.accept(command("banana", kind="tag", tag_id=2))
+    run.grasp_to_held()
+    run.feed(I.NavResult(run.seq, True, None, "reached"))
+    run.feed(I.EffectRefused(run.seq, "place: the fingers have closed to 35 mm", lost=True, where=(1.0, 4.0)))
+    assert run.state.phase is Phase.SEARCH and run.one(A.StartApproach).near == (1.0, 4.0)
+
+
+@pytest.mark.parametrize("where", [(float("nan"), 1.0), ("a", 2.0), (1.0,)])
+def test_a_drop_position_that_is_not_a_finite_point_is_refused_where_it_is_built(where):
+    with pytest.raises(ValueError, match="drop position"):
+        I.ObjectLost("gone", where=where)
 
 
 def test_home_delivery_goes_to_the_pose_at_command_time_and_places_on_the_floor():
