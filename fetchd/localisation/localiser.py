@@ -17,7 +17,10 @@ moved a keyframe's worth since the last one:
    what it constrains (its covariance is "unknown" along the wall); a match
    further from the prediction than ``match_gate`` standard deviations is
    refused (a jump while turning in place is a wrong match, however well it
-   scores); a match whose scan fits nearly as well elsewhere in the window
+   scores) — unless it says the wheels over-read a turn in place, turning the
+   same way but less, as a base pressed against furniture does (a sure match
+   is then believed and the odometry edge's heading noise widened to the
+   shortfall: a *turn slip*); a match whose scan fits nearly as well elsewhere in the window
    carries that spread in its covariance (:attr:`ScanMatch.ambiguity`), so it
    weighs little against odometry; only an unambiguous one teaches the
    calibration; but first, a scan that lies point for point on the last
@@ -78,6 +81,8 @@ CALIBRATION_MAX_SPREAD_THETA = math.radians(1.0)
 #: a keyframe the robot took standing still (a slip) is tied to the last one by a zero-motion edge this
 #: sure: the scans overlapping point for point within slip_distance say so (m, m, rad)
 STILL_SIGMAS = (0.02, 0.02, math.radians(1.0))
+#: a turn slip (:meth:`Localiser._turned_short`) is believed only from a match this sure of its heading
+TURN_SLIP_MAX_SIGMA = math.radians(2.0)
 #: keyframe timings kept for stats
 TIMING_WINDOW = 2000
 
@@ -118,7 +123,7 @@ class Localiser:
         self._generation = 0
         self._last_loop_attempt = -math.inf
         self._counts = {"matches_ok": 0, "matches_partial": 0, "matches_rejected": 0, "unmatched": 0,
-                        "loop_attempts": 0, "loop_closures": 0, "slips": 0}
+                        "loop_attempts": 0, "loop_closures": 0, "slips": 0, "turn_slips": 0}
         self._rejections: dict[str, int] = {}
         self._ms: deque[float] = deque(maxlen=TIMING_WINDOW)
         if self.enabled:
@@ -224,8 +229,15 @@ class Localiser:
         else:
             match = self._match_recent(scan, predicted, self._submap(predicted))
             accepted = match is not None and (match.ok or match.partial) and self._plausible(match, predicted, step)
+            short = (match is not None and not accepted and (match.ok or match.partial)
+                     and self._turned_short(match, predicted, step))
+            if short:
+                self._count("turn_slips")
+                self._uncount_rejection(match)
+                accepted = True
             self._graph.add_node(key, match.pose if accepted else predicted)
-            self._graph.add_between(key - 1, key, step, self._odometry_sigmas(step))
+            self._graph.add_between(key - 1, key, step, self._odometry_sigmas(step, match.pose if short else None,
+                                                                                predicted))
             if accepted:
                 self._graph.add_between(key - 1, key, between(last.pose, match.pose),
                                         covariance=self._edge_covariance(match), robust=True)
@@ -329,13 +341,54 @@ class Localiser:
                 self._rejections["gate"] = self._rejections.get("gate", 0) + 1
         return ok
 
+    def _turned_short(self, match: ScanMatch, predicted: Pose2D, step: Pose2D) -> bool:
+        """Whether a match the gate refused says the wheels over-read a turn in place: the scan
+        turned the same way as the wheels but less (at most all of the wheels' turn short, as in
+        a full slip), about the robot's centre (off the prediction by no more than ``slip_distance``
+        plus the odometry's noise), and the match, its ambiguity included, is sure of the heading
+    *given the position* (:func:`_heading_sigma_at_fixed_position` under TURN_SLIP_MAX_SIGMA: a
+    turn about the centre leaves the position where it was, and a view of one wall or a far
+    corner, degenerate along a slide-and-turn, fixes the heading once the slide is ruled out). A base pressed
+        against furniture turns so: in random world 12, carrying the banana, a scan with the base
+        and the gripper touching a table turned 20 deg/s where the wheels read 46 deg/s, the gate
+        refused every keyframe, and the map broke into copies 40 deg apart. A full stop is
+        :mod:`.stillness`'s slip; a turn *more* than the wheels (a push) stays refused."""
+        s = self.settings
+        cov = self._edge_covariance(match)
+        if _heading_sigma_at_fixed_position(cov) > TURN_SLIP_MAX_SIGMA:
+            return False
+        if abs(step.theta) < 0.5 * math.radians(s.keyframe_angle_deg) or math.hypot(step.x, step.y) > s.slip_distance:
+            return False
+        off = between(predicted, match.pose)
+        short = -math.copysign(1.0, step.theta) * off.theta
+        sig_xy, _, sig_theta = self._odometry_sigmas(step)
+        # the position: where the wheels left it, within the odometry's and the match's noise
+        # (a view along one wall slides along it) and a slip's own wobble
+        cxy = cov[:2, :2] + np.eye(2) * (sig_xy ** 2 + s.slip_distance ** 2)
+        vec = np.array([off.x, off.y])
+        return (3.0 * sig_theta < short <= abs(step.theta)
+                and float(vec @ np.linalg.solve(cxy, vec)) <= s.match_gate ** 2)
+
+    def _uncount_rejection(self, match: ScanMatch) -> None:
+        """Undo :meth:`_plausible`'s count of a gate rejection for a match accepted after all."""
+        with self._state_lock:
+            self._counts["matches_ok" if match.ok else "matches_partial"] += 1
+            self._counts["matches_rejected"] -= 1
+            self._rejections["gate"] -= 1
+
     # -- noise models ---------------------------------------------------------------------
-    def _odometry_sigmas(self, step: Pose2D) -> tuple[float, float, float]:
+    def _odometry_sigmas(self, step: Pose2D, slipped_to: Pose2D | None = None,
+                         predicted: Pose2D | None = None) -> tuple[float, float, float]:
+        """The odometry edge's noise for ``step``; for a turn the wheels over-read
+        (:meth:`_turned_short`), the heading noise widened to the shortfall (``slipped_to`` against
+        ``predicted``), so the edge does not pull the keyframe back to the wheels' turn."""
         s = self.settings
         dist = math.hypot(step.x, step.y)
         xy = s.odom_sigma_xy + s.odom_sigma_xy_per_m * dist
         theta = (math.radians(s.odom_sigma_theta_deg) + math.radians(s.odom_sigma_theta_deg_per_m) * dist
                  + s.odom_sigma_theta_per_rad * abs(step.theta))
+        if slipped_to is not None and predicted is not None:
+            theta = max(theta, abs(between(predicted, slipped_to).theta))
         return xy, xy, theta
 
     def _edge_covariance(self, match: ScanMatch) -> np.ndarray:
@@ -382,3 +435,12 @@ class Localiser:
                 self._counts["matches_rejected"] += 1
                 kind = match.reason.split(":")[0].split(" (")[0]
                 self._rejections[kind] = self._rejections.get(kind, 0) + 1
+
+
+def _heading_sigma_at_fixed_position(cov: np.ndarray) -> float:
+    """The heading's standard deviation (rad) under ``cov`` (x, y, θ) once x and y are known: the
+    Schur complement Cθθ − Cθ,xy Cxy⁻¹ Cxy,θ."""
+    cxy = cov[:2, :2]
+    ctx = cov[2, :2]
+    var = float(cov[2, 2] - ctx @ np.linalg.solve(cxy, ctx))
+    return math.sqrt(max(var, 0.0))

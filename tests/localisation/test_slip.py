@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from fetchd.drivers.types import Pose2D
 from fetchd.localisation.localiser import Localiser
@@ -80,3 +81,44 @@ def test_with_the_slip_test_off_the_wheels_carry_the_pose_away():
         u = loc.update(odom, scan(ROOM, here, rng=np.random.default_rng(k)), k * 0.5)
         assert not u.slipped
     assert pose_error(u.pose, here)[1] > math.radians(30.0) and loc.stats()["slips"] == 0
+
+
+def _turn_in_place(loc, here, wheel_deg, true_deg, keyframes=8):
+    """Keyframes of a turn in place where the wheels read ``wheel_deg`` a keyframe and the body
+    turns ``true_deg``; returns the last update and the true pose."""
+    odom, truth = here, here
+    for k in range(1, keyframes + 1):
+        odom = compose(odom, Pose2D(0.0, 0.0, math.radians(wheel_deg)))
+        truth = compose(truth, Pose2D(0.0, 0.0, math.radians(true_deg)))
+        u = loc.update(odom, scan(ROOM, truth, rng=np.random.default_rng(k)), k * 0.5)
+        assert u.keyframe is not None
+    return u, truth
+
+
+@pytest.mark.parametrize("here", [Pose2D(1.0, 1.0, 0.3), Pose2D(3.5, 1.0, 2.5), Pose2D(3.0, 3.2, 1.0)])
+def test_a_turn_the_wheels_over_read_is_followed_by_the_scan(here):
+    """A base pressed against a table turns less than its wheels (random world 12: 20 deg/s against
+    46 deg/s); the gate used to refuse every such keyframe and the map broke (27-36 deg off here)."""
+    loc = Localiser({}, here)
+    loc.update(here, scan(ROOM, here, rng=np.random.default_rng(0)), 0.0)
+    u, truth = _turn_in_place(loc, here, 16.0, 7.0)
+    assert pose_error(u.pose, truth)[1] < math.radians(2.0), (u.pose, truth)
+    assert loc.stats()["turn_slips"] >= 6
+
+
+def test_a_turn_more_than_the_wheels_is_not_taken_for_a_slip():
+    """Only a shortfall is a slip's signature; a scan that says the body turned further than the
+    wheels (a push, or a wrong match) stays refused by the gate."""
+    here = Pose2D(1.0, 1.0, 0.3)
+    loc = Localiser({}, here)
+    loc.update(here, scan(ROOM, here, rng=np.random.default_rng(0)), 0.0)
+    _turn_in_place(loc, here, 16.0, 25.0, keyframes=1)
+    assert loc.stats()["turn_slips"] == 0
+
+
+def test_a_turn_as_the_wheels_say_is_no_slip():
+    here = Pose2D(1.0, 1.0, 0.3)
+    loc = Localiser({}, here)
+    loc.update(here, scan(ROOM, here, rng=np.random.default_rng(0)), 0.0)
+    u, truth = _turn_in_place(loc, here, 16.0, 16.0)
+    assert loc.stats()["turn_slips"] == 0 and pose_error(u.pose, truth)[1] < math.radians(1.5)
