@@ -342,17 +342,21 @@ class Localiser:
         return ok
 
     def _turned_short(self, match: ScanMatch, predicted: Pose2D, step: Pose2D) -> bool:
-        """Whether a match the gate refused says the wheels over-read a turn in place: the scan
-        turned the same way as the wheels but less (at most all of the wheels' turn short, as in
-        a full slip), about the robot's centre (off the prediction by no more than ``slip_distance``
-        plus the odometry's noise), and the match, its ambiguity included, is sure of the heading
-    *given the position* (:func:`_heading_sigma_at_fixed_position` under TURN_SLIP_MAX_SIGMA: a
-    turn about the centre leaves the position where it was, and a view of one wall or a far
-    corner, degenerate along a slide-and-turn, fixes the heading once the slide is ruled out). A base pressed
-        against furniture turns so: in random world 12, carrying the banana, a scan with the base
-        and the gripper touching a table turned 20 deg/s where the wheels read 46 deg/s, the gate
-        refused every keyframe, and the map broke into copies 40 deg apart. A full stop is
-        :mod:`.stillness`'s slip; a turn *more* than the wheels (a push) stays refused."""
+        """Whether a match the gate refused says the wheels over-read a turn in place.
+
+        The scan turned the same way as the wheels but less (at most all of the wheels' turn
+        short, as in a full slip), about the robot's centre (its position within ``match_gate``
+        sigmas of the prediction, the sigmas those of odometry, the match and a slip's wobble
+        ``slip_distance``), and the match, its ambiguity included, is sure of the heading *given
+        the position* (:func:`_heading_sigma_at_fixed_position` under TURN_SLIP_MAX_SIGMA: a turn
+        about the centre leaves the position where it was, and a view of one wall or a far corner,
+        degenerate along a slide-and-turn, fixes the heading once the slide is ruled out).
+
+        A base pressed against furniture turns so: in random world 12, carrying the banana, a
+        scan with the base and the gripper touching a table turned 20 deg/s where the wheels read
+        46 deg/s, the gate refused every keyframe, and the map broke into copies 40 deg apart. A
+        full stop is :mod:`.stillness`'s slip; a turn *more* than the wheels (a push) stays refused.
+        """
         s = self.settings
         cov = self._edge_covariance(match)
         if _heading_sigma_at_fixed_position(cov) > TURN_SLIP_MAX_SIGMA:
