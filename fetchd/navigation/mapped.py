@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from ..drivers.types import Pose2D, RGBDFrame, wrap_angle
+from ..targets import Kind, Target
 from .approach import Approach
 from .astar import nearest_free
 from .commands import Command, failed, stop
@@ -64,6 +65,8 @@ CLOSING_REACH = 0.18
 #: (on the target's side of its table, where the creep can finish), else within the standoff plus
 #: the loose slack
 APPROACH_TIGHT_SLACK, APPROACH_REACH_SLACK = 0.1, 0.35
+#: an approach to a tag from its front ends within this (m) of the point a standoff out along its normal
+FRONT_REACH = 0.15
 #: reactive stops a goto or home takes (each one replans) before it fails as blocked
 MAX_TRAVEL_STOPS = 8
 #: times an approach that lost sight of its target restarts from perception's estimate
@@ -375,7 +378,8 @@ class MappedBehaviours:
             # a centred sighting at the estimate makes the fresh approach plan to it now
             cmd = approach.update(now, pose, _at_estimate(now, confirmed))
         if cmd.kind == "plan":
-            route = self._approach_route((pose.x, pose.y), cmd.goal, kind_of(job.target, self.cfg).standoff)
+            route = self._approach_route((pose.x, pose.y), cmd.goal, kind_of(job.target, self.cfg).standoff,
+                                         self._facing(job.target))
             if not route.ok:
                 # no path yet: keep exploring, preferring frontiers near the sighting
                 approach.request_replan()
@@ -398,8 +402,19 @@ class MappedBehaviours:
             return stop("stop", fcmd.reason)
         return cmd
 
-    def _approach_route(self, start, goal, standoff: float):
-        """The path of an approach: first one ending where the last creep can finish (within the
+    def _facing(self, target) -> float | None:
+        """The map heading a tag target faces (perception's :meth:`facing`), else None."""
+        facing = getattr(self.perception, "facing", None)
+        if target is None or Target.parse(target).kind is not Kind.TAG or facing is None:
+            return None
+        return facing(str(target))
+
+    def _approach_route(self, start, goal, standoff: float, facing: float | None = None):
+        """The path of an approach. A target with a ``facing`` (a tag: the map heading of its
+        outward normal) is approached from the front first: a path ending within FRONT_REACH of
+        the point ``standoff`` out along the normal, from where the tag stays in view for the
+        drop (an approach that ends beside or behind a bin cannot see its tag again). Then, or
+        for any other target, one ending where the last creep can finish (within the
         standoff plus ``APPROACH_TIGHT_SLACK``: the target's own side of its table), over mapped
         floor or else across unknown floor at a cost (the reactive check guards), then one ending
         anywhere near — with the target's side not mapped yet, the known floor nearest the target
@@ -408,6 +423,11 @@ class MappedBehaviours:
         planner's goal is the free cell nearest the target within the reach, so the first plan is
         the old one whenever that cell is near enough."""
         blocked = ~traversable(self.grid)          # the inflation once, for both plans on mapped floor
+        if facing is not None:
+            front = (goal[0] + standoff * math.cos(facing), goal[1] + standoff * math.sin(facing))
+            route = plan_route(self.grid, start, front, reach=FRONT_REACH, blocked=blocked)
+            if route.ok:
+                return route
         route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK, blocked=blocked)
         if not route.ok:      # the target's side not mapped yet: across unknown floor at a cost
             route = plan_crossing(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK)

@@ -24,6 +24,7 @@ from ..drivers.types import RGBDFrame
 from ..errors import DriverError, DriverTimeout
 from ..events import EventBus
 from ..targets import Target
+from .facings import TagFacings
 from .faces import UNKNOWN
 from .localise import LocalisationError, TargetTracker
 from .pose_buffer import PoseBuffer
@@ -63,6 +64,8 @@ class PerceptionWorker:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
+        #: which way each tag seen faces (its outward normal's map heading), for the approach and the drop
+        self._facings = TagFacings()
         self.latest: RGBDFrame | None = None
         self.latest_detections: tuple = ()
         self._confirmed: dict = {}
@@ -198,6 +201,11 @@ class PerceptionWorker:
             return []
         dets = [Detection(str(Target.tag(tag.tag_id)), -1, 1.0, *_corner_box(tag.corners)) for tag in tags]
         placed = {t.class_name: t for t in self._track(frame, dets)}
+        with self._lock:
+            for tag, det in zip(tags, dets):
+                normal = getattr(tag, "world_normal", None)
+                if normal is not None:
+                    self._facings.add(det.class_name, normal)
         for tag, det in zip(tags, dets):
             self.tag_detections += 1
             t = placed.get(det.class_name)
@@ -229,6 +237,12 @@ class PerceptionWorker:
         """The best confirmed target of ``class_name`` as of the last detection (any thread)."""
         with self._lock:
             return self._confirmed.get(class_name)
+
+    def facing(self, class_name: str) -> float | None:
+        """The map heading (rad) tag ``class_name`` (``tag:ID``) faces, from its recent sightings
+        (:mod:`.facings`), or None (not a tag, not seen, or sightings that disagree); any thread."""
+        with self._lock:
+            return self._facings.heading(class_name)
 
     def status(self) -> dict:
         with self._lock:

@@ -1,5 +1,7 @@
 """The perception worker on the fake camera: events carry world positions, confirmation after 2 frames."""
 
+import math
+
 import pytest
 
 from fetchd import config as config_mod
@@ -66,6 +68,7 @@ def test_worker_places_detections_in_the_world_and_confirms():
 class _StubTag:
     tag_id = 2
     corners = [(20.0, 10.0), (40.0, 10.0), (40.0, 30.0), (20.0, 30.0)]
+    world_normal = (0.0, -1.0, 0.02)          # facing -y, back at the robot
 
     def to_dict(self):
         return {"tag": 2, "destination": "banana bin", "confidence": 0.9, "world": [1.0, 2.0, 0.3]}
@@ -121,6 +124,8 @@ def test_worker_publishes_tag_and_face_detections():
     for name in ("tag:2", "person:grace_hopper"):   # tracked like objects, from the boxes' depth
         best = worker.best(name)
         assert best is not None and best.confirmed and best.position[0] > 1.0, name
+    assert worker.facing("tag:2") == pytest.approx(-math.pi / 2, abs=1e-6)
+    assert worker.facing("sports ball") is None
     status = worker.status()
     assert status["tags"]["detections"] >= 1
     assert status["faces"]["known"] == ["astronaut", "grace_hopper"]

@@ -8,6 +8,7 @@ whole return at a bin it had just reached (simulator, random seed 5).
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 from fetchd.testing.synthetic import Scene
@@ -49,3 +50,26 @@ def test_a_confirmed_bin_across_the_room_is_planned_to_without_a_scan_for_it(tmp
     notes = [e.get("note", "") for e in seen if e["kind"] == "navigation"]
     assert not any("no sighting of the target yet" in n for n in notes), notes
     assert nav.path and abs(nav.path[-1][0] - 2.5) < 0.6, nav.path
+
+
+def _planned_end(tmp_path, at, facing):
+    nav, robot, seen = _navigator_with_a_confirmed_tag(tmp_path, at)
+    nav.perception.facing = lambda name: facing if name == "tag:0" else None
+    nav.approach("tag:0")
+    fr = frame(Scene([]), robot.pose)
+    for _ in range(3):
+        nav.cycle(fr)
+    assert nav.path, seen
+    return nav.path[-1], nav.cfg.standoff
+
+
+def test_a_bin_whose_tag_faces_sideways_is_approached_from_the_front_of_the_tag(tmp_path):
+    """The tag at (1.5, 0) faces +y: the path ends a standoff out along its normal, where the tag
+    stays in view for the drop, not on the near side the straight line arrives at."""
+    (x, y), standoff = _planned_end(tmp_path, (1.5, 0.0), math.pi / 2)
+    assert math.hypot(x - 1.5, y - standoff) <= 0.15 + 0.05, (x, y)
+
+
+def test_without_a_facing_the_bin_is_approached_along_the_line_to_it(tmp_path):
+    (x, y), standoff = _planned_end(tmp_path, (1.5, 0.0), None)
+    assert abs(y) < 0.1 and abs(y - standoff) > 0.3, (x, y)
