@@ -53,6 +53,10 @@ LOOK_TURNS = tuple(math.radians(d) for d in (0.0, 60.0, 120.0, 180.0, -120.0, -6
 #: (rad) and at these distances (m) from the body are tried instead, nearest the ideal first
 LOOK_SHIFTS = tuple(math.radians(d) for d in (0.0, 15.0, -15.0, 25.0, -25.0))
 LOOK_RADII = (LOOK_DISTANCE, 1.3, 1.8)
+#: the ring's spacing (rad): a look's neighbouring sides lie this far round either way
+LOOK_STEP = math.radians(60.0)
+#: a look beside a side with no spot shifts this far (rad, positive: towards that side) first
+TOWARD_SHIFTS = tuple(math.radians(d) for d in (25.0, 15.0, 35.0, 0.0, -15.0, -25.0))
 #: body sightings this near (m) are one person (their estimates wander over the body)
 SAME_BODY = 1.0
 #: a face of somebody else recognised this near (m) a body rules that body out
@@ -186,9 +190,22 @@ class PersonSearch:
 
     def _spot(self, body: Body, bearing: float) -> tuple[float, float] | None:
         """Where to stand to look at ``body`` from ``bearing``: the ideal spot if the map has room,
-        else the nearest shifted one that does; None when every one is blocked."""
+        else the nearest shifted one that does; None when every one is blocked.
+
+        Where one neighbouring side of the ring has no spot at all, this look shifts towards it
+        first (TOWARD_SHIFTS): a face is found only within about 30° of straight on, so a skipped
+        side leaves a gap its neighbours' straight-on looks do not cover (random world 12: the
+        astronaut faced a wall, 142° round from the robot's side; the 120° side had no spot, the
+        180° look was 40° off the face and missed it). The other neighbour covers what this look
+        gives up on its far side."""
+        blocked = [s for s in (-1.0, 1.0) if self._candidate(body, bearing + s * LOOK_STEP, LOOK_SHIFTS) is None]
+        shifts = LOOK_SHIFTS if len(blocked) != 1 else tuple(blocked[0] * d for d in TOWARD_SHIFTS)
+        return self._candidate(body, bearing, shifts)
+
+    def _candidate(self, body: Body, bearing: float, shifts) -> tuple[float, float] | None:
+        """The first open spot (by ``shifts``, then LOOK_RADII) to see ``body`` from ``bearing``."""
         candidates = [(body.x + r * math.cos(bearing + d), body.y + r * math.sin(bearing + d))
-                      for d in LOOK_SHIFTS for r in LOOK_RADII]
+                      for d in shifts for r in LOOK_RADII]
         scores = self.navigator.lookout_scores(candidates, (body.x, body.y))
         return best_spot(candidates, scores)
 

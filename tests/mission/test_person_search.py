@@ -228,3 +228,25 @@ def test_results_of_the_search_s_own_replaced_jobs_are_dropped():
 def test_a_person_search_needs_a_person_target():
     with pytest.raises(ValueError, match="person:NAME"):
         PersonSearch(RecordingNavigator(), lambda: Pose2D(0, 0, 0), "banana", "mapped", lambda: False)
+
+
+def test_a_look_beside_a_side_with_no_spot_shifts_towards_it():
+    """The side 60° round from the far one (absolute bearing -60° from the body) has no spot
+    anywhere: its neighbours shift 25° towards it, so a face turned that way is within 30° of
+    one of them (random world 12: the astronaut facing a wall was missed by 40°)."""
+    w = World()
+
+    def blocked(x, y):
+        a = math.degrees(math.atan2(y, x - 4.0))
+        return -88.0 <= a <= -32.0
+    w.nav.blocked = blocked
+    s = w.search()
+    s.start([body(4.0, 0.0)])
+    gotos = []
+    while s.state == "goto":
+        gotos.append(w.nav.calls[-1])
+        s.on_result(result("goto", True))
+        w.nav.phase = "explore"
+        s.on_progress()
+    bearings = [round(math.degrees(math.atan2(g[2], g[1] - 4.0))) for g in gotos]
+    assert bearings == [180, -95, -25, 60, 120], bearings
