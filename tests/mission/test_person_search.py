@@ -117,6 +117,17 @@ def test_a_look_out_in_a_wall_stands_on_the_open_floor_nearest_it():
     assert w.nav.calls[-1] == ("goto", round(4.0 - 1.3, 3), 0.0)
 
 
+def _every_look(w, s) -> list[tuple]:
+    """Reach each look-out in turn with no face there; the gotos the search made."""
+    gotos = []
+    while s.state == "goto":
+        gotos.append(w.nav.calls[-1])
+        s.on_result(result("goto", True))
+        w.nav.phase = "explore"
+        s.on_progress()
+    return gotos
+
+
 def test_a_side_with_no_spot_to_stand_on_is_skipped_without_driving():
     """A body against a wall (x > 4.2 blocked): the sides behind it are skipped at once; every
     goto goes to open floor, and the looks still go round the body."""
@@ -124,12 +135,7 @@ def test_a_side_with_no_spot_to_stand_on_is_skipped_without_driving():
     w.nav.blocked = lambda x, y: x > 4.2
     s = w.search()
     s.start([body(4.0, 0.0)])
-    gotos = []
-    while s.state == "goto":
-        gotos.append(w.nav.calls[-1])
-        s.on_result(result("goto", True))
-        w.nav.phase = "explore"
-        s.on_progress()
+    gotos = _every_look(w, s)
     assert all(g[0] == "goto" and g[1] <= 4.2 for g in gotos)
     bearings = sorted(round(math.degrees(math.atan2(g[2], g[1] - 4.0))) for g in gotos)
     # the robot's side, 60° either way of it, and the sides 60° off the wall shifted 25° off it
@@ -242,11 +248,6 @@ def test_a_look_beside_a_side_with_no_spot_shifts_towards_it():
     w.nav.blocked = blocked
     s = w.search()
     s.start([body(4.0, 0.0)])
-    gotos = []
-    while s.state == "goto":
-        gotos.append(w.nav.calls[-1])
-        s.on_result(result("goto", True))
-        w.nav.phase = "explore"
-        s.on_progress()
+    gotos = _every_look(w, s)
     bearings = [round(math.degrees(math.atan2(g[2], g[1] - 4.0))) for g in gotos]
     assert bearings == [180, -95, -25, 60, 120], bearings
