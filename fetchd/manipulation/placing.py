@@ -59,9 +59,6 @@ RETREAT_MIN_RISE = 0.03
 #: times the gripper opens on a release before fingers short of the open width mean still held
 RELEASE_OPENS = 2
 
-#: the tag's inward normal is the drop's direction into the bin only within about 75 deg of the
-#: line from the robot to the tag (beyond, the robot would be beside or behind its face)
-FACING_MIN_COS = 0.25
 #: a drop into a bin needs its tag seen within this long (s, daemon clock) ...
 BIN_SIGHTING_MAX_AGE = 5.0
 #: ... or seen longer ago (as far back as the pose buffer reaches) with the robot moved at most this
@@ -202,12 +199,11 @@ class PlacePhases:
             raise PlaceError(f"place: {tgt} was last seen {age:.1f} s ago; a drop needs it in view "
                              f"(within {BIN_SIGHTING_MAX_AGE:g} s, or longer ago with the robot moved under "
                              f"{BIN_SIGHTING_MAX_TRAVEL:g} m since): approach it again")
-        pose = self.robot.pose
-        x, y, _ = world_to_base(pose, best.position)
+        x, y, _ = world_to_base(self.robot.pose, best.position)
         r = math.hypot(x, y)
         if r < 1e-6:
             raise PlaceError(f"place: {tgt} is at the base's centre; it cannot be dropped into")
-        ux, uy = self._into_bin(str(tgt), pose, x / r, y / r)
+        ux, uy = x / r, y / r
         tips = self.description.arm.gripper.finger_length / 2      # the finger tips below the grasp point
         z = self.cfg.drop_height + max(self._held_offset(), tips)
         behind, last = BIN_MIDDLE_BEHIND, None
@@ -224,21 +220,6 @@ class PlacePhases:
                          f"manipulation.drop_height = {self.cfg.drop_height:g} m, above its rim) from "
                          f"{BIN_MIDDLE_BEHIND:.2f} to {BIN_MIN_BEHIND:.2f} m behind the tag ({last}); "
                          "move the base nearer")
-
-    def _into_bin(self, key: str, pose, ux: float, uy: float) -> tuple[float, float]:
-        """The base-frame direction from the tag into its bin: against the tag's outward normal
-        when perception knows which way it faces (:meth:`~fetchd.perception.worker.PerceptionWorker.facing`),
-        else along the line from the robot (``ux``, ``uy``), which is the same only when the
-        robot stands square in front of the tag; from beside the bin that line runs along its
-        front and the drop lands outside. A facing the robot would stand behind (the normal
-        pointing away from it) is not believed."""
-        facing = getattr(self.perception, "facing", None)
-        heading = facing(key) if facing is not None else None
-        if heading is None:
-            return ux, uy
-        into = heading + math.pi - pose.theta         # the inward normal, in the base frame
-        vx, vy = math.cos(into), math.sin(into)
-        return (vx, vy) if vx * ux + vy * uy > FACING_MIN_COS else (ux, uy)
 
     def _place_line(self, point, yaws):
         """The descent onto ``point``: from ``pregrasp_height`` above it, or — where the arm

@@ -1,13 +1,17 @@
 """Which way each tag faces: the heading of its outward normal on the map, from its recent sightings.
 
-Why keep it: a tag bin is approached and dropped into from the side its tag is
-read from. The tracker (:mod:`.localise`) keeps only where a target is, and
-an approach that ends within the standoff on whatever side the path arrives
-from may stand beside the bin, or behind it, where the tag cannot be seen
-again for the drop (in random world 5 of the mission bench: "tag:0 is not in
-view after looking 4 s where it was last seen", twice, and the mission
-failed at the bin); a drop aimed along the line from the robot to the tag then
-lands beside the bin rather than in it.
+Why keep it: a tag bin is approached from the side its tag is read from. The
+tracker (:mod:`.localise`) keeps only where a target is, and an approach that
+ends within the standoff on whatever side the path arrives from may stand
+beside the bin, or behind it, where the tag cannot be seen again for the drop
+(in random world 5 of the mission bench: "tag:0 is not in view after looking
+4 s where it was last seen", twice, and the mission failed at the bin).
+
+Why not the drop's direction too: aimed behind the tag along the averaged
+normal instead of along the line from the robot, `fetchd demo` landed the
+banana outside the bin in 2 of 6 runs (0.21 m and 0.34 m from its centre),
+against 4 of 4 inside along the line: the normals of a 0.17 m tag's pose fits
+at 320-640 px are too loose for a 0.30 m bin.
 
 The facing is the circular mean of the last ``keep`` normals' horizontal
 headings. A normal that is mostly vertical (a tag lying on a lid, or a pose

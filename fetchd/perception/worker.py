@@ -64,7 +64,7 @@ class PerceptionWorker:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
-        #: which way each tag seen faces (its outward normal's map heading), for the approach and the drop
+        #: which way each tag seen faces (its outward normal's map heading), for the approach to its bin
         self._facings = TagFacings()
         self.latest: RGBDFrame | None = None
         self.latest_detections: tuple = ()

@@ -31,11 +31,8 @@ class TagPerception:
     """A perception that sees tag 0 at ``position`` (world frame = base frame at the origin), now on
     ``clock`` (or ``age`` seconds ago)."""
 
-    def __init__(self, position, clock, age: float = 0.0, facing: float | None = None) -> None:
-        self.position, self.clock, self.age, self.heading = position, clock, age, facing
-
-    def facing(self, key: str):
-        return self.heading if key == "tag:0" else None
+    def __init__(self, position, clock, age: float = 0.0) -> None:
+        self.position, self.clock, self.age = position, clock, age
 
     def best(self, key: str):
         if key != "tag:0":
@@ -97,24 +94,6 @@ def test_a_drop_aims_at_the_bins_middle_above_the_rim_with_the_closing_line_at_t
     # the fingers close along the line to the bin: a long object lies along its rim
     yaw = job.line[-1].yaw
     assert math.sin(yaw - math.atan2(y, x)) == pytest.approx(0.0, abs=1e-6)
-
-
-def test_a_bin_seen_from_beside_its_tag_gets_its_drop_behind_the_tag_not_along_the_line_to_it(tmp_path):
-    """The robot stands off to the side of the tag (the tag faces -x, back along the base's x axis,
-    but sits 0.12 m to the left): the bin's middle lies straight behind the tag's face, +x from it."""
-    rig = _holding(tmp_path, tag=(0.22, 0.12, 0.15))
-    rig.manip.perception.heading = math.pi
-    rig.manip.place(target="tag:0")
-    x, y, _ = rig.manip._job.place_point
-    assert y == pytest.approx(0.12, abs=1e-6) and x - 0.22 == pytest.approx(BIN_MIDDLE_BEHIND, abs=1e-6)
-
-
-def test_a_facing_the_robot_would_stand_behind_is_not_believed(tmp_path):
-    rig = _holding(tmp_path, tag=(0.22, 0.12, 0.15))
-    rig.manip.perception.heading = 0.0           # the normal points away from the robot: not its face
-    rig.manip.place(target="tag:0")
-    x, y, _ = rig.manip._job.place_point
-    assert math.atan2(y, x) == pytest.approx(math.atan2(0.12, 0.22), abs=1e-6)
 
 
 def test_a_floor_place_lays_a_long_object_across_the_robot_s_front(tmp_path):
