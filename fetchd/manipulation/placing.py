@@ -88,9 +88,17 @@ class PlacePhases:
         width, target = (held.get("plan") or {}).get("width"), held.get("close_target")
         if width is None or target is None:
             return                      # held without a planned grasp on record: nothing to compare
+        span = self.robot.drivers["arm"].gripper_range
+        at_hold = held.get("aperture")
+        if at_hold is not None and aperture_signal(float(at_hold), span, float(width),
+                                                   close_target=float(target)).vote is Vote.NOT_HELD:
+            # the gap read "nothing" already when the grasp was verified (the camera saw the object
+            # between the fingers: a thin part, at the closed stop), so it cannot tell a drop now;
+            # read as one, it sent two missions in the simulator (random worlds 3 and 6) back to
+            # search for the banana still in the hand
+            return
         _, gripper = self.readings()
-        signal = aperture_signal(gripper.aperture, self.robot.drivers["arm"].gripper_range, float(width),
-                                 close_target=float(target))
+        signal = aperture_signal(gripper.aperture, span, float(width), close_target=float(target))
         if signal.vote is Vote.NOT_HELD:
             self.holding = None
             raise ObjectLost(f"{what}: {signal.detail}; the {held.get('target', 'object')} fell out on the way, "

@@ -291,6 +291,17 @@ def test_a_place_after_the_object_fell_out_on_the_way_is_refused_and_forgets_it(
     assert rig.robot.drivers["arm"].joint_state().as_dict() == moves
 
 
+def test_a_gap_that_read_nothing_when_the_grasp_was_verified_cannot_tell_a_drop(tmp_path):
+    """The camera verified the grasp with the fingers at the commanded 3.5 cm (a thin part of the
+    banana): the same gap on the way says nothing new, so it is no drop (random worlds 3 and 6 went
+    back to search for the banana still in the hand)."""
+    rig = _holding(tmp_path)
+    rig.manip.holding = dict(HELD, plan={"yaw": 0.0, "width": 0.036}, aperture=0.0352)
+    rig.manip.ensure_still_held("on the way")
+    assert rig.manip.holding is not None
+    assert rig.manip.place(target="tag:0")["job"]
+
+
 def test_a_place_with_the_object_still_between_the_fingers_goes_ahead(tmp_path):
     rig = _holding(tmp_path)
     for _ in range(50):                        # the banana holds the fingers 4 cm apart
