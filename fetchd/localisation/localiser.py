@@ -228,13 +228,14 @@ class Localiser:
             match = None
         else:
             match = self._match_recent(scan, predicted, self._submap(predicted))
-            accepted = match is not None and (match.ok or match.partial) and self._plausible(match, predicted, step)
-            short = (match is not None and not accepted and (match.ok or match.partial)
-                     and self._turned_short(match, predicted, step))
+            usable = match is not None and (match.ok or match.partial)
+            accepted = usable and self._plausible(match, predicted, step)
+            short = usable and not accepted and self._turned_short(match, predicted, step)
             if short:
                 self._count("turn_slips")
-                self._uncount_rejection(match)
                 accepted = True
+            elif usable and not accepted:
+                self._count_gate_rejection(match)
             self._graph.add_node(key, match.pose if accepted else predicted)
             self._graph.add_between(key - 1, key, step, self._odometry_sigmas(step, match.pose if short else None,
                                                                                 predicted))
@@ -328,18 +329,19 @@ class Localiser:
     def _plausible(self, match: ScanMatch, predicted: Pose2D, step: Pose2D) -> bool:
         """Whether ``match`` lies within ``match_gate`` standard deviations of the odometry prediction
         (Mahalanobis, odometry edge noise plus the match's edge noise, so a partial match is judged
-        only along what it constrains); counted as a rejection when not. A match that jumps where
-        odometry cannot have erred (turning in place) is wrong, however well it scores."""
+        only along what it constrains). A match that jumps where odometry cannot have erred is
+        wrong, however well it scores — unless it is a turn slip (:meth:`_turned_short`)."""
         off = between(predicted, match.pose)
         cov = np.diag(np.square(self._odometry_sigmas(step))) + self._edge_covariance(match)
         vec = np.array([off.x, off.y, off.theta])
-        ok = float(vec @ np.linalg.solve(cov, vec)) <= self.settings.match_gate ** 2
+        return float(vec @ np.linalg.solve(cov, vec)) <= self.settings.match_gate ** 2
+
+    def _count_gate_rejection(self, match: ScanMatch) -> None:
+        """A match the gate refused: counted as rejected, not as ok or partial."""
         with self._state_lock:
-            if not ok:
-                self._counts["matches_ok" if match.ok else "matches_partial"] -= 1
-                self._counts["matches_rejected"] += 1
-                self._rejections["gate"] = self._rejections.get("gate", 0) + 1
-        return ok
+            self._counts["matches_ok" if match.ok else "matches_partial"] -= 1
+            self._counts["matches_rejected"] += 1
+            self._rejections["gate"] = self._rejections.get("gate", 0) + 1
 
     def _turned_short(self, match: ScanMatch, predicted: Pose2D, step: Pose2D) -> bool:
         """Whether a match the gate refused says the wheels over-read a turn in place.
@@ -372,13 +374,6 @@ class Localiser:
         vec = np.array([off.x, off.y])
         return (3.0 * sig_theta < short <= abs(step.theta)
                 and float(vec @ np.linalg.solve(cxy, vec)) <= s.match_gate ** 2)
-
-    def _uncount_rejection(self, match: ScanMatch) -> None:
-        """Undo :meth:`_plausible`'s count of a gate rejection for a match accepted after all."""
-        with self._state_lock:
-            self._counts["matches_ok" if match.ok else "matches_partial"] += 1
-            self._counts["matches_rejected"] -= 1
-            self._rejections["gate"] -= 1
 
     # -- noise models ---------------------------------------------------------------------
     def _odometry_sigmas(self, step: Pose2D, slipped_to: Pose2D | None = None,

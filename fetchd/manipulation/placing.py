@@ -217,9 +217,8 @@ class PlacePhases:
         behind, last = BIN_MIDDLE_BEHIND, None
         while behind >= BIN_MIN_BEHIND - 1e-9:
             px, py = x + behind * ux, y + behind * uy
-            bearing = math.atan2(py, px)         # the closing line points at the bin
             try:
-                return (px, py, z), self._place_line((px, py, z), (bearing,) + self._held_yaw() + PLACE_YAWS)
+                return (px, py, z), self._line_from_body((px, py, z))   # the closing line points at the bin
             except PlaceError as exc:
                 last = exc
             behind -= BIN_STEP
@@ -228,6 +227,12 @@ class PlacePhases:
                          f"manipulation.drop_height = {self.cfg.drop_height:g} m, above its rim) from "
                          f"{BIN_MIDDLE_BEHIND:.2f} to {BIN_MIN_BEHIND:.2f} m behind the tag ({last}); "
                          "move the base nearer")
+
+    def _line_from_body(self, point):
+        """The place line to ``point`` (base frame) with the fingers closing along the line from the
+        body's centre first, then the held grasp's yaw and the fallbacks (:meth:`_place_line`)."""
+        bearing = math.atan2(point[1], point[0])
+        return self._place_line(point, (bearing,) + self._held_yaw() + PLACE_YAWS)
 
     def _place_line(self, point, yaws):
         """The descent onto ``point``: from ``pregrasp_height`` above it, or — where the arm
@@ -257,9 +262,7 @@ class PlacePhases:
                     # than pointing back at the body, its near end 0.21 m from the centre at the 0.30 m
                     # place point (a banana placed "on the floor" in random world 10 was judged
                     # resting 0.11 m up, the height of the base's top: the likeliest support)
-                    x, y, _ = job.place_point
-                    bearing = math.atan2(y, x)
-                    job.line = self._place_line(job.place_point, (bearing,) + self._held_yaw() + PLACE_YAWS)
+                    job.line = self._line_from_body(job.place_point)
             except PlaceError as exc:
                 self._finish(Result.FAILED, Cause.OUT_OF_REACH, str(exc))
                 return

@@ -198,16 +198,21 @@ class PersonSearch:
         astronaut faced a wall, 142° round from the robot's side; the 120° side had no spot, the
         180° look was 40° off the face and missed it). The other neighbour covers what this look
         gives up on its far side."""
-        blocked = [s for s in (-1.0, 1.0) if self._candidate(body, bearing + s * LOOK_STEP, LOOK_SHIFTS) is None]
-        shifts = LOOK_SHIFTS if len(blocked) != 1 else tuple(blocked[0] * d for d in TOWARD_SHIFTS)
-        return self._candidate(body, bearing, shifts)
+        sides = {side: self._candidates(body, bearing + side * LOOK_STEP, LOOK_SHIFTS) for side in (-1.0, 1.0)}
+        own = {side: self._candidates(body, bearing, tuple(side * d for d in TOWARD_SHIFTS)) for side in (-1.0, 1.0)}
+        own[0.0] = self._candidates(body, bearing, LOOK_SHIFTS)
+        spots = [p for group in (*sides.values(), *own.values()) for p in group]
+        score = dict(zip(spots, self.navigator.lookout_scores(spots, (body.x, body.y))))   # one map query
 
-    def _candidate(self, body: Body, bearing: float, shifts) -> tuple[float, float] | None:
-        """The first open spot (by ``shifts``, then LOOK_RADII) to see ``body`` from ``bearing``."""
-        candidates = [(body.x + r * math.cos(bearing + d), body.y + r * math.sin(bearing + d))
-                      for d in shifts for r in LOOK_RADII]
-        scores = self.navigator.lookout_scores(candidates, (body.x, body.y))
-        return best_spot(candidates, scores)
+        def first(candidates):
+            return best_spot(candidates, [score[p] for p in candidates])
+        blocked = [side for side, candidates in sides.items() if first(candidates) is None]
+        return first(own[blocked[0] if len(blocked) == 1 else 0.0])
+
+    def _candidates(self, body: Body, bearing: float, shifts) -> list[tuple[float, float]]:
+        """Spots to see ``body`` from ``bearing``, by ``shifts`` then LOOK_RADII (the order of preference)."""
+        return [(body.x + r * math.cos(bearing + d), body.y + r * math.sin(bearing + d))
+                for d in shifts for r in LOOK_RADII]
 
     def _look_failed(self, why: str) -> None:
         self._note(f"no {self.target} {why}")
