@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import bin_facing
+
 TARGET_CLASSES = ("cup", "banana", "bowl", "bottle", "sports ball")
 #: the classes a random home placed before its bins and people; classes added later are placed
 #: after the people, so that adding one leaves every seed's earlier draws (and so its world) unchanged
@@ -30,6 +32,8 @@ WALL_THICKNESS = 0.1
 WALL_HEIGHT = 2.0
 DOOR_WIDTH = 0.9
 MAX_EXTENT = 15.0
+#: a bin's depth (x, from the tagged face to the back wall), width and height, m
+BIN_SIZE = (0.30, 0.40, 0.30)
 #: tables are this high (m): coffee tables and benches. Higher ones put a lying banana's grasp
 #: (3.5 cm above the top) plus the shortest pre-grasp (3 cm) above the built-in arm's top-down
 #: reach, 0.46 m at best: a WidowX 250 on the base's top, as on a LoCoBot
@@ -95,7 +99,7 @@ class BinSpec:
     x: float
     y: float
     yaw: float
-    size: tuple[float, float, float] = (0.30, 0.40, 0.30)
+    size: tuple[float, float, float] = BIN_SIZE
 
 
 @dataclass(frozen=True)
@@ -394,7 +398,10 @@ def random_home(seed: int, tag_ids: tuple[int, ...] = (0,)) -> WorldSpec:
         spot = placer.place_any(rooms, int(rng.integers(0, len(rooms))), 0.3)
         if spot is None:
             raise RuntimeError(f"seed {seed}: no floor space for the bin of tag {tag}")
-        bins.append(BinSpec(f"bin_tag{tag}", int(tag), spot[0], spot[1], float(rng.uniform(-math.pi, math.pi))))
+        yaw = bin_facing.open_facing(spot[0], spot[1], float(rng.uniform(-math.pi, math.pi)), BIN_SIZE[0],
+                                     bin_facing.footprint_boxes(furniture), placer.taken[:-1], size)   # not the bin's own
+        placer.taken.append(bin_facing.front_spot(spot[0], spot[1], yaw, BIN_SIZE[0]))
+        bins.append(BinSpec(f"bin_tag{tag}", int(tag), spot[0], spot[1], yaw))
     people = []
     for k, face in enumerate(("astronaut", "grace_hopper")):
         spot = placer.place_any(rooms, (k + 1) % len(rooms), 0.3)
