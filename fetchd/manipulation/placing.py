@@ -61,9 +61,12 @@ RELEASE_OPENS = 2
 
 #: a drop into a bin needs its tag seen within this long (s, daemon clock) ...
 BIN_SIGHTING_MAX_AGE = 5.0
-#: ... or seen longer ago (as far back as the pose buffer reaches) with the robot moved at most this
-#: far (m) and turned at most this much (rad) since: the last centimetres of an approach to a bin
-BIN_SIGHTING_MAX_TRAVEL, BIN_SIGHTING_MAX_TURN = 0.3, math.radians(20)
+#: ... or seen longer ago with the robot moved at most this far (m) and turned at most this much
+#: (rad) since: the last stretch of an approach to a bin. The carry pose's forearm runs across the
+#: camera's downward view 0.1 m below it, and hides a bin's tag from about 0.7 m in (simulator,
+#: random world 2: last seen 0.72 m and 51° before the robot stopped at the bin, the look there
+#: blind, then three refused drops); the localiser holds the map over a metre of travel
+BIN_SIGHTING_MAX_TRAVEL, BIN_SIGHTING_MAX_TURN = 1.0, math.radians(60)
 #: a drop whose tag was seen longer ago first looks where it was, for this long (s), to see it again
 BIN_LOOK_TIME = 4.0
 
@@ -167,16 +170,22 @@ class PlacePhases:
         Why not age alone: the camera, 0.55 m up, loses a bin's tag in the last centimetres of
         the approach (the tag ends up below the view), so a robot standing at the bin had seen
         it 5-6 s before (simulator). What an old sighting risks is a map that moved since,
-        which takes travel; a robot that has stood at the bin since is not such a case."""
+        which takes travel; a robot that has stood at the bin since is not such a case. The
+        sighting's own record of where the robot stood (``seen_from``) answers that however
+        long ago it was: in random world 2 the carry pose's forearm hid the top of the tag from
+        the robot at the bin, the last sighting was older than the pose buffer's 10 s, and
+        three approaches that did not move the robot ended in three refused drops."""
         if self.clock.now() - float(best.last_stamp) <= BIN_SIGHTING_MAX_AGE:
             return True
-        poses = getattr(self.perception, "poses", None)
-        if poses is None:
-            return False
-        try:
-            then = lookup_pose(poses, float(best.last_stamp))
-        except PoseLookupError:              # older than the buffer reaches
-            return False
+        then = getattr(best, "seen_from", None)     # the robot's map pose when the tag was last seen
+        if then is None:                            # a sighting that does not say: the pose buffer's
+            poses = getattr(self.perception, "poses", None)
+            if poses is None:
+                return False
+            try:
+                then = lookup_pose(poses, float(best.last_stamp))
+            except PoseLookupError:                 # older than the buffer reaches
+                return False
         moved = between(then, self.robot.pose)
         return math.hypot(moved.x, moved.y) <= BIN_SIGHTING_MAX_TRAVEL and abs(moved.theta) <= BIN_SIGHTING_MAX_TURN
 

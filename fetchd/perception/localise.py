@@ -140,6 +140,9 @@ class TrackedTarget:
     confirmed: bool
     spread: float
     confidence: float
+    #: the robot's map pose at the last observation: what a consumer of an old sighting compares
+    #: with where the robot is now (the pose buffer holds seconds, a robot may stand at a bin longer)
+    seen_from: Pose2D | None = None
 
     def to_dict(self) -> dict:
         return {"class": self.class_name, "track": self.track_id,
@@ -156,6 +159,7 @@ class _Track:
         self.obs: deque[tuple[float, np.ndarray, float]] = deque()
         self.first_stamp = math.inf
         self.confirmed = False
+        self.seen_from: Pose2D | None = None
 
     def position(self) -> np.ndarray:
         return np.median(np.stack([p for _, p, _ in self.obs]), axis=0)
@@ -163,6 +167,7 @@ class _Track:
     def add(self, det: Detection, loc: Localisation, window: float) -> None:
         self.obs.append((loc.stamp, np.asarray(loc.world, dtype=np.float64), loc.confidence))
         self.first_stamp = min(self.first_stamp, loc.stamp)
+        self.seen_from = loc.base_pose          # the snapshot's last_stamp is this observation's
         while self.obs and loc.stamp - self.obs[0][0] > window:
             self.obs.popleft()
         if self.class_name in self.confirmer.update(loc.stamp, [det]):
@@ -173,7 +178,8 @@ class _Track:
         dists = [float(np.linalg.norm(p - pos)) for _, p, _ in self.obs]
         return TrackedTarget(self.class_name, self.id, tuple(float(v) for v in pos), len(self.obs),
                              self.first_stamp, self.obs[-1][0], self.confirmed,
-                             float(np.median(dists)), float(np.median([c for *_, c in self.obs])))
+                             float(np.median(dists)), float(np.median([c for *_, c in self.obs])),
+                             self.seen_from)
 
 
 class TargetTracker:

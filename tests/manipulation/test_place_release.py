@@ -31,13 +31,14 @@ class TagPerception:
     """A perception that sees tag 0 at ``position`` (world frame = base frame at the origin), now on
     ``clock`` (or ``age`` seconds ago)."""
 
-    def __init__(self, position, clock, age: float = 0.0) -> None:
-        self.position, self.clock, self.age = position, clock, age
+    def __init__(self, position, clock, age: float = 0.0, seen_from=None) -> None:
+        self.position, self.clock, self.age, self.seen_from = position, clock, age, seen_from
 
     def best(self, key: str):
         if key != "tag:0":
             return None
-        return SimpleNamespace(position=self.position, last_stamp=self.clock.now() - self.age)
+        return SimpleNamespace(position=self.position, last_stamp=self.clock.now() - self.age,
+                               seen_from=self.seen_from)
 
 
 def _holding(tmp_path, tag=(0.25, 0.0, 0.15)):
@@ -161,10 +162,11 @@ def test_a_bin_seen_again_from_the_look_gets_its_drop(tmp_path):
     assert rig.manip.holding is None
 
 
-@pytest.mark.parametrize("moved, phase", [(0.05, "place_above"), (1.0, "place_look")])
+@pytest.mark.parametrize("moved, phase", [(0.05, "place_above"), (0.7, "place_above"), (1.5, "place_look")])
 def test_an_older_sighting_serves_a_robot_that_has_stood_at_the_bin_since(tmp_path, moved, phase):
     """The tag leaves the view in an approach's last centimetres: seen 8 s ago by a robot that has
-    moved 5 cm since, the drop goes ahead; moved a metre since, the place looks for it again."""
+    moved 5 cm or 0.7 m since (the last stretch of an approach), the drop goes ahead; moved 1.5 m
+    since, the place looks for it again."""
     rig = _holding(tmp_path)
     perception = rig.manip.perception = TagPerception((0.25, 0.0, 0.15), rig.clock, age=8.0)
     now, here = rig.clock.now(), rig.robot.pose
@@ -173,6 +175,18 @@ def test_an_older_sighting_serves_a_robot_that_has_stood_at_the_bin_since(tmp_pa
         t = now + 0.1 * k
         at = Pose2D(here.x - moved, here.y, here.theta) if t < now - 8.0 + 0.05 else here
         perception.poses.add(Odometry(at, 0.0, 0.0, t))
+    rig.manip.place(target="tag:0")
+    assert rig.manip._job.phase == phase
+
+
+@pytest.mark.parametrize("moved, phase", [(0.05, "place_above"), (1.5, "place_look")])
+def test_a_sighting_older_than_the_pose_buffer_says_where_the_robot_stood(tmp_path, moved, phase):
+    """Seen 35 s ago, past the pose buffer's 10 s (random world 2: the carry pose's forearm hid the
+    tag's top from the robot at the bin): the sighting's own ``seen_from`` decides, as above."""
+    rig = _holding(tmp_path)
+    here = rig.robot.pose
+    rig.manip.perception = TagPerception((0.25, 0.0, 0.15), rig.clock, age=35.0,
+                                         seen_from=Pose2D(here.x - moved, here.y, here.theta))
     rig.manip.place(target="tag:0")
     assert rig.manip._job.phase == phase
 

@@ -131,9 +131,19 @@ def test_no_depth_is_a_clear_error():
         localise_box(frame, box, buf)
 
 
-def _loc_at(world, stamp, conf=1.0):
+def _loc_at(world, stamp, conf=1.0, pose=Pose2D()):
     from fetchd.perception.localise import Localisation
-    return Localisation(tuple(world), (0, 0, 0), (0, 0, 0), Pose2D(), stamp, 100, 100, 0.0, conf)
+    return Localisation(tuple(world), (0, 0, 0), (0, 0, 0), pose, stamp, 100, 100, 0.0, conf)
+
+
+def test_a_track_says_where_the_robot_stood_at_its_last_sighting():
+    """What a drop compares with where the robot is now, however long ago the tag was seen."""
+    tr = TargetTracker(frames=2, window=2.0, gate=0.3)
+    det = Detection("tag:0", -1, 0.9, 0, 0, 10, 10)
+    tr.update(0.0, [(det, _loc_at((2.0, 1.0, 0.15), 0.0, pose=Pose2D(0.0, 0.0, 0.0)))])
+    tr.update(0.5, [(det, _loc_at((2.0, 1.0, 0.15), 0.5, pose=Pose2D(0.4, 0.1, 0.2)))])
+    best = tr.best("tag:0")
+    assert best.last_stamp == 0.5 and best.seen_from == Pose2D(0.4, 0.1, 0.2)
 
 
 def test_tracker_confirms_per_object_and_fuses_by_median():
