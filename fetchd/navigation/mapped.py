@@ -69,6 +69,10 @@ APPROACH_TIGHT_SLACK, APPROACH_REACH_SLACK = 0.1, 0.35
 FRONT_REACH = 0.15
 #: reactive stops a goto or home takes (each one replans) before it fails as blocked
 MAX_TRAVEL_STOPS = 8
+#: reactive stops on a trip home after which it takes the trail, even where the map has a path:
+#: the map's way keeps running into something the grid does not hold (nearer the camera than
+#: navigation.ray_min, or below the depth band), and the trail is floor the robot drove
+HOME_TRAIL_AFTER_STOPS = 4
 #: times an approach that lost sight of its target restarts from perception's estimate
 MAX_APPROACH_RESTARTS = 3
 #: the phases of a job turning in place to look around (see MappedBehaviours._scan)
@@ -319,8 +323,14 @@ class MappedBehaviours:
 
     def _route_to(self, job: Job, pose: Pose2D, goal, reach: float):
         """``(waypoints or None, route kind, why)``: the first of map, squeeze (:mod:`.squeeze`),
-        crossing and (home) trail."""
+        crossing and (home) trail; a trip home that the map's way has stopped
+        :data:`HOME_TRAIL_AFTER_STOPS` times takes the trail first (in random world 1 a return
+        home failed ``blocked`` after 9 reactive stops, on a map that showed a way)."""
         start = (pose.x, pose.y)
+        if job.kind == "home" and job.reactive_stops >= HOME_TRAIL_AFTER_STOPS:
+            waypoints = retrace(self.localisation.trail(), goal)
+            if len(waypoints) >= 2:
+                return [start, *waypoints[1:]], "trail", f"{job.reactive_stops} reactive stops on the map's way"
         route = plan_route(self.grid, start, goal, reach=reach)
         if route.ok:
             return route.waypoints, "map", ""

@@ -64,6 +64,30 @@ def test_home_by_the_trail_when_the_doorway_is_closed(tmp_path):
     assert crossings and all(abs(a[1]) < 0.3 and abs(b[1]) < 0.3 for a, b in crossings)
 
 
+def test_home_takes_the_trail_after_reactive_stops_on_the_maps_way(tmp_path):
+    """The map shows a way home (the doorway open), but something the grid does not hold keeps
+    stopping the robot on it: after HOME_TRAIL_AFTER_STOPS stops the trip home drives the trail."""
+    from fetchd.navigation.mapped import HOME_TRAIL_AFTER_STOPS
+    nav, robot, _ = stub_navigator(tmp_path, grid_size=160)
+    g = _two_rooms(nav, door="open")
+    home = (-2.0, 0.0)
+    _drive_through(nav, robot, [(-2.0 + 0.05 * i, 0.0) for i in range(81)] + [(2.0, 0.05 * i) for i in range(1, 21)])
+    pose = robot.pose
+    assert plan_route(g, (pose.x, pose.y), home, reach=0.3).ok
+    job = Job("home", "mapped", goal=home, phase="plan")
+    job.reactive_stops = HOME_TRAIL_AFTER_STOPS - 1
+    nav._travel(job, pose, 0.0, 5.0, home, reach=0.3)
+    assert job.route == "map"
+    job.phase, job.reactive_stops = "plan", HOME_TRAIL_AFTER_STOPS
+    cmd = nav._travel(job, pose, 0.0, 5.0, home, reach=0.3)
+    assert job.route == "trail" and cmd.kind != "failed", cmd.reason
+    assert math.hypot(nav.path[-1][0] - home[0], nav.path[-1][1] - home[1]) < 1e-6
+    goto = Job("goto", "mapped", goal=home, phase="plan")      # a goto has no trail to take
+    goto.reactive_stops = HOME_TRAIL_AFTER_STOPS
+    nav._travel(goto, pose, 0.0, 5.0, home, reach=0.3)
+    assert goto.route == "map"
+
+
 def test_an_unseen_doorway_is_crossed_at_a_cost_and_open_space_is_preferred(tmp_path):
     nav, robot, _ = stub_navigator(tmp_path, grid_size=160)
     g = _two_rooms(nav, door="unknown")
