@@ -1,8 +1,8 @@
 """Which way a random home's tag bin faces: its tag towards floor a robot can stand on.
 
 Why: a bin is found and dropped into by its AprilTag, on the bin's front face. The random homes
-drew the bin's heading at random, and a third of them (seeds 2-59, measured) turned the tag to a
-wall or a table with under 0.55 m of floor in front of it: a robot's body does not fit there, and
+drew the bin's heading at random, and 7 of 20 measured (every third seed from 2 to 59) turned the
+tag to a wall or a table with under 0.55 m of floor in front of it: a robot's body does not fit there, and
 from anywhere it does fit the tag is seen at a grazing angle or not at all. No robot could deliver
 to such a bin, and no user marks a bin that way; the mission bench was measuring the world, not the
 robot. The bin keeps its drawn heading where its front is clear, else turns in 45° steps to the
