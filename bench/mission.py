@@ -198,7 +198,7 @@ def _row(task: dict, rec: dict) -> str:
     rec_s = ",".join(f"{k} {n}" for k, n in sorted(rec["recoveries"].items()) if k not in ("pause", "resume")) or "-"
     return (f"{head} {'yes' if rec['success'] else 'no':3} {rec['result']:9} {rec['cause']:14} {rec['phase']:12} "
             f"{rec['sim_time']:7.1f} {rec['wall_time']:7.1f}  {rec_s} | {rec['delivery']['verdict']}"
-            + ("" if rec["success"] else f" | {rec['reason'][:100]}"))
+            + ("" if rec["success"] else f" | {rec['reason']}"))
 
 
 def _summary(rows: list[tuple[dict, dict]], args) -> None:
