@@ -32,8 +32,6 @@ import math
 
 from ..errors import FetchdError
 from ..localisation.se2 import between
-from ..perception.localise import lookup_pose
-from ..perception.pose_buffer import PoseLookupError
 from ..targets import Target, TargetError
 from .ik import Unreachable
 from .job import ManipJob
@@ -178,14 +176,8 @@ class PlacePhases:
         if self.clock.now() - float(best.last_stamp) <= BIN_SIGHTING_MAX_AGE:
             return True
         then = getattr(best, "seen_from", None)     # the robot's map pose when the tag was last seen
-        if then is None:                            # a sighting that does not say: the pose buffer's
-            poses = getattr(self.perception, "poses", None)
-            if poses is None:
-                return False
-            try:
-                then = lookup_pose(poses, float(best.last_stamp))
-            except PoseLookupError:                 # older than the buffer reaches
-                return False
+        if then is None:                            # a sighting that does not say cannot be judged
+            return False
         moved = between(then, self.robot.pose)
         return math.hypot(moved.x, moved.y) <= BIN_SIGHTING_MAX_TRAVEL and abs(moved.theta) <= BIN_SIGHTING_MAX_TURN
 

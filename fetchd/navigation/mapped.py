@@ -328,9 +328,9 @@ class MappedBehaviours:
         home failed ``blocked`` after 9 reactive stops, on a map that showed a way)."""
         start = (pose.x, pose.y)
         if job.kind == "home" and job.reactive_stops >= HOME_TRAIL_AFTER_STOPS:
-            waypoints = retrace(self.localisation.trail(), goal)
-            if len(waypoints) >= 2:
-                return [start, *waypoints[1:]], "trail", f"{job.reactive_stops} reactive stops on the map's way"
+            trail = self._trail_route(start, goal)
+            if trail is not None:
+                return trail, "trail", f"{job.reactive_stops} reactive stops on the map's way"
         route = plan_route(self.grid, start, goal, reach=reach)
         if route.ok:
             return route.waypoints, "map", ""
@@ -341,11 +341,16 @@ class MappedBehaviours:
         crossing = plan_crossing(self.grid, start, goal, reach=reach)
         if crossing.ok:
             return crossing.waypoints, "crossing", f"no path through known free space ({why})"
-        if job.kind == "home":
-            waypoints = retrace(self.localisation.trail(), goal)
-            if len(waypoints) >= 2:
-                return [start, *waypoints[1:]], "trail", f"no path on the map ({why})"
+        trail = self._trail_route(start, goal) if job.kind == "home" else None
+        if trail is not None:
+            return trail, "trail", f"no path on the map ({why})"
         return None, "map", why
+
+    def _trail_route(self, start, goal):
+        """Waypoints from ``start`` back along the driven trail to ``goal`` (:func:`.trail.retrace`),
+        or None when there is no trail to follow."""
+        waypoints = retrace(self.localisation.trail(), goal)
+        return [start, *waypoints[1:]] if len(waypoints) >= 2 else None
 
     def _mapped_approach(self, job: Job, frame: RGBDFrame, sighting: Sighting | None,
                          pose: Pose2D, now: float) -> Command:

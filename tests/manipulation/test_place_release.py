@@ -15,11 +15,10 @@ from types import SimpleNamespace
 import pytest
 
 from fetchd.description import grasp_pose
-from fetchd.drivers.types import Odometry, Pose2D
+from fetchd.drivers.types import Pose2D
 from fetchd.manipulation.placing import BIN_MIDDLE_BEHIND, BIN_MIN_BEHIND, PLACE_YAWS, RELEASE_OPENS, PlaceError
 from fetchd.manipulation.poses import named_pose, pose_height
 from fetchd.manipulation.ticker import FRAME_LATE, TICK_S
-from fetchd.perception.pose_buffer import PoseBuffer
 
 from .manip_rig import make_rig
 
@@ -162,31 +161,19 @@ def test_a_bin_seen_again_from_the_look_gets_its_drop(tmp_path):
     assert rig.manip.holding is None
 
 
-@pytest.mark.parametrize("moved, phase", [(0.05, "place_above"), (0.7, "place_above"), (1.5, "place_look")])
-def test_an_older_sighting_serves_a_robot_that_has_stood_at_the_bin_since(tmp_path, moved, phase):
-    """The tag leaves the view in an approach's last centimetres: seen 8 s ago by a robot that has
-    moved 5 cm or 0.7 m since (the last stretch of an approach), the drop goes ahead; moved 1.5 m
-    since, the place looks for it again."""
-    rig = _holding(tmp_path)
-    perception = rig.manip.perception = TagPerception((0.25, 0.0, 0.15), rig.clock, age=8.0)
-    now, here = rig.clock.now(), rig.robot.pose
-    perception.poses = PoseBuffer()
-    for k in range(-100, 1):                                   # 10 s of poses, the robot arriving
-        t = now + 0.1 * k
-        at = Pose2D(here.x - moved, here.y, here.theta) if t < now - 8.0 + 0.05 else here
-        perception.poses.add(Odometry(at, 0.0, 0.0, t))
-    rig.manip.place(target="tag:0")
-    assert rig.manip._job.phase == phase
-
-
-@pytest.mark.parametrize("moved, phase", [(0.05, "place_above"), (1.5, "place_look")])
-def test_a_sighting_older_than_the_pose_buffer_says_where_the_robot_stood(tmp_path, moved, phase):
-    """Seen 35 s ago, past the pose buffer's 10 s (random world 2: the carry pose's forearm hid the
-    tag's top from the robot at the bin): the sighting's own ``seen_from`` decides, as above."""
+@pytest.mark.parametrize("age", [8.0, 35.0])
+@pytest.mark.parametrize("moved, turned, phase", [(0.05, 0.0, "place_above"), (0.7, 0.0, "place_above"),
+                                                  (1.5, 0.0, "place_look"), (0.05, 61.0, "place_look")])
+def test_an_older_sighting_serves_a_robot_that_has_stood_at_the_bin_since(tmp_path, age, moved, turned, phase):
+    """The tag leaves the view in an approach's last stretch (the carry pose's forearm hides it from
+    about 0.7 m in): seen 8 s ago, or 35 s ago (past the pose buffer's 10 s: random world 2), by a
+    robot that has moved 5 cm or 0.7 m since, the drop goes ahead; moved 1.5 m or turned 61° since
+    (by the sighting's own ``seen_from``), the place looks for it again."""
     rig = _holding(tmp_path)
     here = rig.robot.pose
-    rig.manip.perception = TagPerception((0.25, 0.0, 0.15), rig.clock, age=35.0,
-                                         seen_from=Pose2D(here.x - moved, here.y, here.theta))
+    rig.manip.perception = TagPerception((0.25, 0.0, 0.15), rig.clock, age=age,
+                                         seen_from=Pose2D(here.x - moved, here.y,
+                                                          here.theta - math.radians(turned)))
     rig.manip.place(target="tag:0")
     assert rig.manip._job.phase == phase
 
