@@ -266,6 +266,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "rate_hz": Field(5.0, number(0.1, 60.0), "perception worker rate (frames detected per second, at most)"),
         "confirm_frames": Field(2, integer(1, 100), "frames a target must be detected in to count as confirmed (within perception.confirm_window)"),
         "confirm_window": Field(2.0, number(0.0, 60.0, lo_open=True), "seconds within which perception.confirm_frames detections confirm a target"),
+        "refute_misses": Field(5, integer(1, 1000), "detection frames running that show a confirmed object's spot in plain view (inside the image, "
+                               "0.35-2.2 m away, not hidden) with nothing detected there before the estimate is withdrawn"),
     },
     "tags": {
         "family": Field("tag36h11", one_of(*TAG_FAMILIES), "AprilTag family (pupil-apriltags) of the bin markers"),

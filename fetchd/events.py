@@ -35,7 +35,8 @@ EVENT_KINDS: tuple[str, ...] = (
     "fault",        # Robot: a fault latched (device and reason)
     "estop",        # Robot: the e-stop latched or was reset
     "loop",         # Daemon: control-loop statistics every daemon.event_interval
-    "detection",    # PerceptionWorker: an object, tag or face seen (with its position)
+    "detection",    # PerceptionWorker: an object, tag or face seen (with its position), or an
+                    # object's estimate withdrawn (refuted: its spot was seen empty)
     "navigation",   # Navigator: a job started, progressed, reached or failed
     "manipulation", # Manipulator: a grasp/pick/place/release/arm_pose started, progressed or ended
     "mission",      # MissionRunner: a fetch mission's phase changed, a recovery, or a job queued/ended

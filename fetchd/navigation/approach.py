@@ -8,7 +8,8 @@ turns in place (towards the target, at ``heading_gain`` × its bearing, at
 most ``align_turn_rate``) until it is back
 within ``drift_resume_px`` — the hysteresis stops it dithering at the threshold
 — and then replans from the fresh estimate. The approach ends *reached* when
-the target is within ``standoff`` of the base origin, and *failed* when no
+the target is within ``standoff`` of the base origin (an estimate that jumps by more
+than REPLAN_JUMP on the way is planned to afresh), and *failed* when no
 sighting has arrived for ``target_lost_timeout`` (cause ``lost_target``: the
 navigator restarts from perception's estimate while it has one, else the job
 fails, and may continue in vision mode, see :mod:`.fallback`).
@@ -35,6 +36,10 @@ from .sighting import Sighting
 FOLLOW = Command("follow", reason="following the path")
 #: slowest re-centring turn (rad/s), so a target just outside the window is still reached
 MIN_ALIGN_RATE = 0.08
+#: an estimate that moves this far (m) between sightings is a different place (perception
+#: withdrew one estimate for another, see fetchd.perception.refutation): plan to it afresh
+#: rather than finish a path to where the target is not
+REPLAN_JUMP = 0.3
 
 
 class Approach:
@@ -58,9 +63,12 @@ class Approach:
     def update(self, now: float, pose: Pose2D, sighting: Sighting | None) -> Command:
         if self.state in ("reached", "failed"):
             return stop(self.state, self.reason, self.goal, self.cause)
+        jump = 0.0
         if sighting is not None:
             self.last = sighting
             if sighting.world is not None:
+                if self.goal is not None:
+                    jump = math.hypot(sighting.world[0] - self.goal[0], sighting.world[1] - self.goal[1])
                 self.goal = sighting.world
         if self.last is None:
             return stop("stop", "no sighting of the target yet; keep exploring")
@@ -79,6 +87,8 @@ class Approach:
         if fresh and abs(offset) > self.drift_stop:
             self.state = "aligning"
             return self._turn(offset, self.last.bearing)
+        if jump > REPLAN_JUMP and self.state == "following":
+            return stop("plan", f"target estimate moved {jump:.2f} m; replanning", self.goal)
         if self.state == "idle":
             if self.goal is None:
                 return stop("stop", "target seen but not localised yet")

@@ -356,6 +356,14 @@ class MappedBehaviours:
                          pose: Pose2D, now: float) -> Command:
         approach = self._approach
         confirmed = self.perception.best(str(job.target))
+        if confirmed is None and approach.state in ("following", "aligning") and job.creep_best is None:
+            # the estimate being approached is gone: perception withdrew it, having seen its
+            # spot empty (fetchd.perception.refutation); search on rather than drive to it
+            log.info("navigation: the %s estimate was withdrawn; exploring again", job.target)
+            self._approach = approach = Approach(self._aim_config(job.target))
+            self.path, job.phase = [], "explore"
+            self.follower.clear()
+            self.robot.stop_base()
         if confirmed is None and approach.state == "idle":
             seen = sighting.world if sighting is not None else None
             return self._explore(job, pose, now, forward_clearance(frame, self.cfg).distance, seen)

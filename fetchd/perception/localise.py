@@ -33,6 +33,7 @@ from ..errors import FetchdError
 from .confirmation import TargetConfirmer
 from .geometry import DepthRegistration, box_point, pose2d_matrix, transform_points
 from .pose_buffer import PoseBuffer, PoseLookupError
+from .refutation import MISSES, Refuter
 from .results import Detection
 
 __all__ = ["Localisation", "LocalisationError", "localise_box", "localise_detection",
@@ -193,7 +194,8 @@ class TargetTracker:
     mission may look away and come back) until :meth:`reset`.
     """
 
-    def __init__(self, frames: int = 2, window: float = 2.0, gate: float = 0.3) -> None:
+    def __init__(self, frames: int = 2, window: float = 2.0, gate: float = 0.3,
+                 refute_misses: int = MISSES) -> None:
         if gate <= 0:
             raise ValueError("gate must be positive metres")
         TargetConfirmer(frames, window)            # validate the rule where it is defined
@@ -203,11 +205,15 @@ class TargetTracker:
         self._tracks: list[_Track] = []
         self._ids = itertools.count(1)
         self.failures: list[tuple[Detection, LocalisationError]] = []
+        self._refuter = Refuter(refute_misses)
+        self.refute_misses = self._refuter.misses
+        #: confirmed targets withdrawn by the last :meth:`observe` (see :mod:`.refutation`)
+        self.refuted: list[TrackedTarget] = []
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any], gate: float = 0.3) -> "TargetTracker":
         rule = TargetConfirmer.from_config(cfg)
-        return cls(rule.frames, rule.window, gate)
+        return cls(rule.frames, rule.window, gate, int(cfg.get("refute_misses", MISSES)))
 
     def update(self, stamp: float,
                observations: Iterable[tuple[Detection, Localisation]]) -> list[TrackedTarget]:
@@ -239,14 +245,22 @@ class TargetTracker:
         return [t.snapshot() for t in touched]
 
     def observe(self, frame: RGBDFrame, detections: Iterable[Detection], poses: PoseSource, *,
-                registration: DepthRegistration | None = None, **kw) -> list[TrackedTarget]:
+                registration: DepthRegistration | None = None,
+                looks_for: Callable[[str], bool] | None = None, **kw) -> list[TrackedTarget]:
         """Localise a frame's detections and :meth:`update` with those that could be placed.
 
         Detections that could not be placed (no depth, no pose) are kept in
         :attr:`failures` for this frame and do not count towards confirmation:
         a target the robot cannot put on the map is not one it can fetch.
+
+        ``looks_for(class_name)`` says which classes the detector that produced
+        ``detections`` would have found in this frame; confirmed targets of those
+        classes whose spot the frame shows empty count towards their refutation
+        (:mod:`.refutation`), and the ones refuted are dropped and listed in
+        :attr:`refuted`. Without it nothing is refuted.
         """
         frame = register_frame(frame, registration)
+        detections = list(detections)
         self.failures = []
         placed = []
         for det in detections:
@@ -254,7 +268,33 @@ class TargetTracker:
                 placed.append((det, localise_detection(frame, det, poses, **kw)))
             except LocalisationError as exc:
                 self.failures.append((det, exc))
-        return self.update(frame.stamp, placed)
+        touched = self.update(frame.stamp, placed)
+        self.refuted = [] if looks_for is None else self._refute(frame, detections, poses, looks_for,
+                                                                 {t.track_id for t in touched})
+        return touched
+
+    def _refute(self, frame: RGBDFrame, detections: list[Detection], poses: PoseSource,
+                looks_for: Callable[[str], bool], touched: set[int]) -> list[TrackedTarget]:
+        try:
+            pose = lookup_pose(poses, frame.stamp)
+        except PoseLookupError:
+            return []
+        refuted = []
+        for tr in self._tracks:
+            if not tr.confirmed or not looks_for(tr.class_name):
+                continue
+            if tr.id in touched:
+                self._refuter.forget(tr.id)        # placed again this frame: it is there
+                continue
+            boxes = [d.box for d in detections if d.class_name == tr.class_name]
+            if self._refuter.check(tr.id, frame, pose, tr.position(), boxes):
+                refuted.append(tr.snapshot())
+        if refuted:
+            gone = {t.track_id for t in refuted}
+            self._tracks = [t for t in self._tracks if t.id not in gone]
+            for track_id in gone:
+                self._refuter.forget(track_id)
+        return refuted
 
     def targets(self, class_name: str | None = None, *,
                 confirmed_only: bool = False) -> list[TrackedTarget]:

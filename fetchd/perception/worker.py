@@ -73,6 +73,7 @@ class PerceptionWorker:
         self.frames = 0
         self.detections_run = 0
         self.misses = 0
+        self.refutations = 0        #: confirmed object estimates withdrawn (see .refutation)
         self.last_error: str | None = None
         self._detect_stamps: deque[float] = deque(maxlen=20)
         self._timings: deque[float] = deque(maxlen=50)
@@ -157,7 +158,8 @@ class PerceptionWorker:
         t0 = time.perf_counter()
         source = frame if getattr(self.detector, "takes_frame", False) else frame.color
         result = self.detector.detect(source)
-        targets = self._track(frame, result.detections)
+        names = frozenset(getattr(self.detector, "names", ()))
+        targets = self._track(frame, result.detections, names.__contains__)
         with self._lock:
             self._timings.append((time.perf_counter() - t0) * 1000.0)
             self._detect_stamps.append(frame.stamp)
@@ -172,16 +174,26 @@ class PerceptionWorker:
                                 confirmed=bool(t and t.confirmed))
         return tuple(result.detections)
 
-    def _track(self, frame: RGBDFrame, detections) -> list:
+    def _track(self, frame: RGBDFrame, detections, looks_for: Callable[[str], bool] | None = None) -> list:
         """Fold detections into the tracker and refresh the confirmed snapshot other threads read.
 
         Objects, tags and named people share the one tracker, each under its
         target's text (``str(Target)``, :mod:`fetchd.targets`), so navigation
         approaches a bin or a person by the same rules — box depth, pose at the
-        capture stamp, confirmation — as a cup.
+        capture stamp, confirmation — as a cup. ``looks_for``: the classes the
+        object detector finds, whose estimates a frame that shows their spot
+        empty counts against (:mod:`.refutation`); tags and faces pass none,
+        since a bin's tag half hidden by the carried object is still there.
         """
         # the tracker is touched only on this thread; other threads read the snapshot below
-        targets = self.tracker.observe(frame, detections, self.poses)
+        targets = self.tracker.observe(frame, detections, self.poses, looks_for=looks_for)
+        for gone in self.tracker.refuted:
+            self.refutations += 1
+            log.info("perception: %s estimate at (%.2f, %.2f, %.2f) withdrawn: its spot was in plain "
+                     "view in %d frames running with nothing detected there", gone.class_name,
+                     *gone.position, self.tracker.refute_misses)
+            self.events.publish("detection", **{"class": gone.class_name}, refuted=True,
+                                world=list(gone.position), stamp=frame.stamp)
         confirmed = {}
         for t in self.tracker.targets(confirmed_only=True):
             best = confirmed.get(t.class_name)
@@ -255,6 +267,7 @@ class PerceptionWorker:
                      {"backend": None, "note": "object detection is off: no perception.model"})
         return {"detector": described, "rate_hz": rate, "frames": self.frames,
                 "detections_run": self.detections_run, "misses": self.misses,
+                "refutations": self.refutations,
                 "detect_ms_p50": timings[len(timings) // 2] if timings else 0.0,
                 "last_error": self.last_error,
                 "targets": targets,

@@ -121,6 +121,17 @@ def test_approach_replans_on_request():
     assert cmd.kind == "plan" and cmd.goal == (2.8, 0.1)
 
 
+def test_approach_replans_when_the_estimate_jumps():
+    """Refinement moves an estimate centimetres and the path stands; a jump (perception withdrew
+    one estimate for another) plans to the new place rather than finish a path to the old."""
+    a = Approach(cfg())
+    a.update(0.0, Pose2D(), seen(0.0, world=(3.0, 0.0)))
+    assert a.update(0.1, Pose2D(), seen(0.1, world=(3.2, 0.1))).kind == "follow", "0.22 m: refinement"
+    cmd = a.update(0.2, Pose2D(), seen(0.2, world=(4.6, -0.4)))
+    assert cmd.kind == "plan" and cmd.goal == (4.6, -0.4) and "moved 1.49 m" in cmd.reason
+    assert a.update(0.3, Pose2D(), seen(0.3, world=(4.6, -0.4))).kind == "follow"
+
+
 def test_approach_reaches_at_the_standoff():
     a = Approach(cfg(standoff=0.35))
     a.update(0.0, Pose2D(), seen(0.0, world=(1.0, 0.0)))
