@@ -35,6 +35,12 @@ through is one it can drive through, even when a few stray hits on the door
 frame later grow, once inflated, across the gap — without the trail the map
 would shut the robot in the room it just entered (seen in the simulator).
 
+And it keeps, per cell, the *nearest view*: the least distance from the camera
+at which any ray passed through or ended in it (:meth:`seen_within`). A map
+that is "explored" from across the room has not been searched for something
+that must be seen from near: a bin's AprilTag is some 20 px across at 2.7 m on
+a 320-px camera, and floor seen only from farther was never looked at for it.
+
 Thread-safety: :meth:`integrate` (which may grow the arrays) and
 :meth:`snapshot` hold a lock, so the navigator thread can integrate while the
 socket thread draws the map. Everything else (cell lookups, planning) runs on
@@ -132,6 +138,7 @@ class OccupancyGrid:
         self.certain = np.zeros((self.size, self.size), dtype=bool)
         self.swept = np.zeros((self.size, self.size), dtype=bool)
         self.trail = np.zeros((self.size, self.size), dtype=np.uint8)
+        self.nearest_view = np.full((self.size, self.size), np.inf, dtype=np.float32)
         self._trail_last: tuple[float, float] | None = None
         self._swept_kernel = disk_kernel(cfg.robot_radius / self.resolution).astype(bool)
         # first-hit viewpoint per cell (flat): camera x, y and bearing cell -> camera; NaN: never hit
@@ -204,6 +211,7 @@ class OccupancyGrid:
             flat[hit_idx] += self._hit
             np.clip(self.log_odds, -self._limit, self._limit, out=self.log_odds)
             certified = self._apply_viewpoints(hit_idx, rays.cam_x, rays.cam_y)
+            self._note_views(np.union1d(np.flatnonzero(passed_flat), hit_idx), rays.cam_x, rays.cam_y)
         return IntegrationStats(rays=int(rays.valid.size), hits=int(rays.hit.sum()),
                                 cells_hit=int(hit_idx.size), cells_freed=int(np.count_nonzero(passed)),
                                 cells_certified=certified)
@@ -231,6 +239,7 @@ class OccupancyGrid:
         self.certain = np.pad(self.certain, pad)
         self.swept = np.pad(self.swept, pad)
         self.trail = np.pad(self.trail, pad)
+        self.nearest_view = np.pad(self.nearest_view, pad, constant_values=np.inf)
         self._view_x, self._view_y, self._view_bearing = (
             np.pad(a.reshape(n, n), pad, constant_values=np.nan).reshape(-1)
             for a in (self._view_x, self._view_y, self._view_bearing))
@@ -256,6 +265,15 @@ class OccupancyGrid:
         if r0 >= r1 or c0 >= c1:
             return
         self.swept[r0:r1, c0:c1] |= self._swept_kernel[r0 - (r - k):r1 - (r - k), c0 - (c - k):c1 - (c - k)]
+
+    def _note_views(self, idx: np.ndarray, cam_x: float, cam_y: float) -> None:
+        """Lower the nearest-view distance of the cells ``idx`` (flat, distinct) seen from the camera."""
+        if idx.size == 0:
+            return
+        r, c = np.divmod(idx, self.size)
+        wx, wy = self.cell_to_world(r, c)
+        flat = self.nearest_view.reshape(-1)
+        flat[idx] = np.minimum(flat[idx], np.hypot(wx - cam_x, wy - cam_y))
 
     def _apply_viewpoints(self, hit_idx: np.ndarray, cam_x: float, cam_y: float) -> int:
         """Record first-hit viewpoints; certify cells hit again from a different one."""
@@ -295,6 +313,10 @@ class OccupancyGrid:
     def certain_mask(self) -> np.ndarray:
         """Occupied cells certified by the two-viewpoint rule."""
         return self.certain & self.occupied()
+
+    def seen_within(self, distance: float) -> np.ndarray:
+        """Cells some ray passed through or ended in from within ``distance`` (m) of the camera."""
+        return self.nearest_view <= distance
 
     def enclosed_unknown_area(self) -> float:
         """Unknown floor (m²) inside the convex hull of everything seen: what a search that ends

@@ -136,9 +136,9 @@ class MappedBehaviours:
 
     def _next_frontier(self, job: Job, pose: Pose2D, now: float,
                        sighting_xy: tuple[float, float] | None) -> Command:
-        free = self.grid.free() | self.grid.swept
+        free, unknown = self._search_masks(job)
         blocked = ~traversable(self.grid)
-        self.report = find_frontiers(free, self.grid.unknown() & ~self.grid.swept, self.grid.occupied(),
+        self.report = find_frontiers(free, unknown, self.grid.occupied(),
                                      self.grid.world_to_cell(pose.x, pose.y), self.cfg,
                                      cell_to_world=self.grid.cell_to_world, blacklist=self.blacklist,
                                      sighting=sighting_xy, traversable=~blocked)
@@ -175,6 +175,20 @@ class MappedBehaviours:
         if job.kind == "explore":
             return stop("reached", "exploration complete: no frontier left")
         return failed(Cause.NOT_FOUND, "the home is explored and the target was not found")
+
+    def _search_masks(self, job: Job) -> tuple[np.ndarray, np.ndarray]:
+        """``(searched floor, unsearched)`` for the frontiers of ``job``'s search: the map's free
+        (and swept) cells and its unknown ones; for a target read only from near (a tag:
+        ``search_range``) free floor never seen from within that range counts as unsearched."""
+        grid = self.grid
+        free = grid.free() | grid.swept
+        unknown = grid.unknown() & ~grid.swept
+        reach = kind_of(job.target, self.cfg).search_range
+        if reach is not None:
+            near = grid.seen_within(reach) | grid.swept
+            unknown = unknown | (free & ~near)
+            free = free & near
+        return free, unknown
 
     def _lookouts(self, pose: Pose2D, blocked, min_dist: float) -> list:
         """For each frontier the filters rejected (bar the ones too close to matter), the cell
@@ -214,7 +228,8 @@ class MappedBehaviours:
         failure blacklisted; followed to the end like a look-out, then blacklisted."""
         grid = self.grid
         tight = squeeze_traversable(grid)
-        report = find_frontiers(grid.free() | grid.swept, grid.unknown() & ~grid.swept, grid.occupied(),
+        free, unknown = self._search_masks(job)
+        report = find_frontiers(free, unknown, grid.occupied(),
                                 grid.world_to_cell(pose.x, pose.y), self.cfg,
                                 cell_to_world=grid.cell_to_world, blacklist=self.blacklist,
                                 sighting=sighting_xy, traversable=tight)

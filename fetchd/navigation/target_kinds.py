@@ -17,6 +17,10 @@ come:
   the face, so there it looks up throughout (further when near) and relies on
   the reactive check seeing the person's body. The robot stops at
   ``navigation.person_standoff``, a hand-over distance, not the grasping one.
+
+A tag is read only from near (its black square some 20 px across at least), so a
+search for a bin counts floor as searched once the camera has seen it from within
+``navigation.tag_search_range``, not from across the room (``search_range``).
 """
 
 from __future__ import annotations
@@ -50,6 +54,8 @@ class TargetKind:
     tilt: float
     near_tilt: float
     standoff: float
+    #: floor counts as searched once seen from within this (m); None: once seen at all
+    search_range: float | None = None
 
     @property
     def seen_while_driving(self) -> bool:
@@ -64,4 +70,5 @@ def kind_of(target: Target | str | None, cfg: Any) -> TargetKind:
     kind = Kind.OBJECT if target is None else Target.parse(target).kind
     if kind is Kind.PERSON:
         return TargetKind(kind.value, FACE_TILT, LOW_TILT, FACE_TILT, FACE_NEAR_TILT, cfg.person_standoff)
-    return TargetKind(kind.value, LOW_TILT, LOW_TILT, LOW_TILT, LOW_NEAR_TILT, cfg.standoff)
+    search_range = cfg.tag_search_range if kind is Kind.TAG else None
+    return TargetKind(kind.value, LOW_TILT, LOW_TILT, LOW_TILT, LOW_NEAR_TILT, cfg.standoff, search_range)

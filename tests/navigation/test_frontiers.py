@@ -162,3 +162,37 @@ def test_frontiers_of_a_grid_from_a_pose():
     x, y = g.cell_to_world(50, 40)
     rep = frontiers_of(g, Pose2D(x, y, 0.0), c)
     assert goals_cols(rep) == [10, 90]
+
+
+def test_a_tag_search_counts_floor_seen_only_from_afar_as_unsearched():
+    """A closed room seen whole from one end has no frontier for an object search; for a tag
+    search the floor seen only from beyond navigation.tag_search_range has one, at the edge of
+    what was seen from near."""
+    from types import SimpleNamespace
+    from fetchd.drivers.types import Pose2D
+    from fetchd.navigation.grid import OccupancyGrid
+    from fetchd.navigation.job import Job
+    from fetchd.navigation.mapped import MappedBehaviours
+    from fetchd.targets import Target
+    from fetchd.testing.synthetic import Box, Scene
+    from nav_helpers import frame, wall_x
+
+    c = cfg(tag_search_range=2.5)
+    g = OccupancyGrid(c)
+    room = Scene([wall_x(5.0), Box(-0.5, 5.0, 1.0, 1.2, 0.0, 2.5), Box(-0.5, 5.0, -1.2, -1.0, 0.0, 2.5),
+                  Box(-0.7, -0.5, -1.2, 1.2, 0.0, 2.5)], ceiling=2.5)
+    for k in range(16):                      # a full turn at the room's west end
+        pose = Pose2D(0.3, 0.0, k * math.pi / 8)
+        g.integrate(frame(room, pose), pose)
+    nav = SimpleNamespace(grid=g, cfg=c)
+
+    def frontiers(target):
+        free, unknown = MappedBehaviours._search_masks(nav, Job("approach", "mapped", target=target))
+        return find_frontiers(free, unknown, g.occupied(), g.world_to_cell(0.3, 0.0), c,
+                              cell_to_world=g.cell_to_world).frontiers
+
+    assert not [f for f in frontiers(Target.parse("banana")) if f.goal[0] > 1.0], \
+        "an object search has seen the whole room"
+    east = [f for f in frontiers(Target.parse("tag:0")) if f.goal[0] > 1.0]
+    assert east, "a tag search has not looked at the room's east end from near"
+    assert all(2.0 < f.goal[0] < 3.2 and abs(f.goal[1]) < 1.0 for f in east)

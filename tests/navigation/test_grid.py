@@ -261,3 +261,21 @@ def test_the_trail_keeps_a_doorway_the_robot_drove_through_open():
     assert not traversable(g)[50, 62]
     g.mark_swept(3.0, y)                                  # a jump (odometry reset): not joined
     assert not g.trail[50, 70:90].any()
+
+
+def test_each_cell_remembers_the_nearest_view_and_keeps_it_when_the_grid_grows():
+    """Floor seen from across the room is not floor looked at from near (a tag search needs near)."""
+    g = OccupancyGrid(cfg(grid_size=160, grid_grow_step=20, grid_max_size=400))
+    g.integrate(frame(Scene([wall_x(3.5)], ceiling=2.5)), Pose2D())
+    near, far = g.world_to_cell(1.0, 0.0), g.world_to_cell(3.0, 0.0)
+    assert 0.8 < g.nearest_view[near] < 1.2 and 2.8 < g.nearest_view[far] < 3.2
+    assert g.seen_within(2.5)[near] and not g.seen_within(2.5)[far]
+    assert np.isinf(g.nearest_view[g.world_to_cell(-2.0, 0.0)]), "never seen: no view"
+    # the robot drives up and looks again: the far cell is now seen from near
+    g.integrate(frame(Scene([wall_x(3.5)], ceiling=2.5), Pose2D(2.0, 0.0, 0.0)), Pose2D(2.0, 0.0, 0.0))
+    assert g.seen_within(1.5)[g.world_to_cell(3.0, 0.0)]
+    # a frame looking back past the grid's edge grows it; what was seen keeps its view
+    before = float(g.nearest_view[g.world_to_cell(1.0, 0.0)])
+    g.integrate(frame(Scene([wall_x(5.0)], ceiling=2.5), Pose2D(0, 0, math.pi)), Pose2D(0, 0, math.pi))
+    assert g.nearest_view.shape == g.log_odds.shape and g.x0 < -4.0
+    assert float(g.nearest_view[g.world_to_cell(1.0, 0.0)]) == pytest.approx(before)
