@@ -345,7 +345,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "stall_angle_deg": Field(5.0, number(0.0, 360.0), "... and turning less than this (degrees)"),
         "standoff": Field(0.35, number(0.0, 10.0), "approach stops when the target is within this distance (m)"),
         "person_standoff": Field(0.8, number(0.0, 10.0), "approaching a person (found by face) stops within this distance (m): a hand-over distance"),
-        "tag_search_range": Field(2.5, number(0.5, 20.0), "a search for a tag bin counts floor as searched only once the camera has seen it from within this distance (m): a 0.17 m tag is some 20 px across at 2.7 m on a 320-px camera"),
+        "tag_search_range": Field(2.5, number(0.5, 20.0), "a search for a tag bin counts floor as searched only once the camera has seen it from within this distance (m): a 0.17 m tag is about 18 px across at 2.7 m on a 320-px camera"),
         "standoff_margin": Field(0.03, number(0.0, 1.0), "the approach aims this much inside the standoff (m), so estimation error still ends within it"),
         "closing_gap": Field(0.035, number(0.0, 1.0), "closing in on a target (the approach's last creep, a grasp's base moves) stops this far (m) short of where the round body (footprint plus footprint_margin) would touch what is ahead, such as the edge of the table the object is on: room for the stowed arm to unfold"),
         "drift_stop_px": Field(60, integer(0, 10000), "approach: target this far (px) off the image centre stops the robot to re-centre"),

@@ -38,7 +38,7 @@ would shut the robot in the room it just entered (seen in the simulator).
 And it keeps, per cell, the *nearest view*: the least distance from the camera
 at which any ray passed through or ended in it (:meth:`seen_within`). A map
 that is "explored" from across the room has not been searched for something
-that must be seen from near: a bin's AprilTag is some 20 px across at 2.7 m on
+that must be seen from near: a bin's AprilTag is about 18 px across at 2.7 m on
 a 320-px camera, and floor seen only from farther was never looked at for it.
 
 Thread-safety: :meth:`integrate` (which may grow the arrays) and

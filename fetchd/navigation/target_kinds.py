@@ -18,7 +18,7 @@ come:
   the reactive check seeing the person's body. The robot stops at
   ``navigation.person_standoff``, a hand-over distance, not the grasping one.
 
-A tag is read only from near (its black square some 20 px across at least), so a
+A tag is read only from near (0.17 m is about 18 px across at 2.7 m on a 320-px camera), so a
 search for a bin counts floor as searched once the camera has seen it from within
 ``navigation.tag_search_range``, not from across the room (``search_range``).
 """
