@@ -1,4 +1,4 @@
-"""Which way a random home's tag bin faces: its tag towards floor a robot can stand on.
+"""Which way a random home's tag bin (and person) faces: towards floor a robot can stand on.
 
 Why: a bin is found and dropped into by its AprilTag, on the bin's front face. The random homes
 drew the bin's heading at random, and 7 of 20 measured (every third seed from 2 to 59) turned the
@@ -8,6 +8,10 @@ to such a bin, and no user marks a bin that way; the mission bench was measuring
 robot. The bin keeps its drawn heading where its front is clear, else turns in 45° steps to the
 nearest heading that is (or, in a crowded room, the clearest), with no extra random draws, so every
 later draw of a seed stays the same.
+
+People get the same rule: a person is found by the face and handed the object in front of them,
+and nobody stands with their nose to a wall (random world 12: the astronaut faced one, and a
+delivery to them timed out searching for a face no spot could see).
 """
 
 from __future__ import annotations

@@ -34,6 +34,8 @@ DOOR_WIDTH = 0.9
 MAX_EXTENT = 15.0
 #: a bin's depth (x, from the tagged face to the back wall), width and height, m
 BIN_SIZE = (0.30, 0.40, 0.30)
+#: a standing person's depth front to back (m): the torso (world_build's person)
+PERSON_DEPTH = 0.24
 #: tables are this high (m): coffee tables and benches. Higher ones put a lying banana's grasp
 #: (3.5 cm above the top) plus the shortest pre-grasp (3 cm) above the built-in arm's top-down
 #: reach, 0.46 m at best: a WidowX 250 on the base's top, as on a LoCoBot
@@ -407,8 +409,12 @@ def random_home(seed: int, tag_ids: tuple[int, ...] = (0,)) -> WorldSpec:
         spot = placer.place_any(rooms, (k + 1) % len(rooms), 0.3)
         if spot is None:
             raise RuntimeError(f"seed {seed}: no floor space for person {face}")
-        people.append(PersonSpec(f"person_{face}", face, spot[0], spot[1], float(rng.uniform(-math.pi, math.pi)),
-                                 SHIRTS[k % len(SHIRTS)]))
+        # a person faces open floor too (nobody stands with their nose to a wall): the face is how
+        # the robot finds them, and the hand-over is made in front of them
+        yaw = bin_facing.open_facing(spot[0], spot[1], float(rng.uniform(-math.pi, math.pi)), PERSON_DEPTH,
+                                     bin_facing.footprint_boxes(furniture), placer.taken[:-1], size)
+        placer.taken.append(bin_facing.front_spot(spot[0], spot[1], yaw, PERSON_DEPTH))
+        people.append(PersonSpec(f"person_{face}", face, spot[0], spot[1], yaw, SHIRTS[k % len(SHIRTS)]))
     for cls in TARGET_CLASSES[len(FIRST_CLASSES):]:
         objects.append(_place_object(rng, placer, rooms, tables, objects, cls, seed))
     return WorldSpec("random", seed, size, tuple(rooms), tuple(doors), tuple(furniture), tuple(objects),

@@ -1,4 +1,4 @@
-"""Random homes turn a bin's tag towards floor a robot can stand on (:mod:`fetchd.sim_driver.bin_facing`)."""
+"""Random homes turn a bin's tag, and a person's face, towards floor a robot can stand on (:mod:`fetchd.sim_driver.bin_facing`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import pytest
 
 from fetchd.sim_driver import bin_facing as bf
-from fetchd.sim_driver.world_spec import BIN_SIZE, Furniture, Part, random_home
+from fetchd.sim_driver.world_spec import BIN_SIZE, PERSON_DEPTH, Furniture, Part, random_home
 
 WALL = (0.5, 0.5, 0.5, 1.0)
 
@@ -42,3 +42,16 @@ def test_every_random_bin_has_floor_for_the_robot_in_front_of_its_tag(seed):
     people = [(p.x, p.y, 0.2) for p in spec.people]
     for b in spec.bins:
         assert bf.front_clearance(b.x, b.y, b.yaw, BIN_SIZE[0], boxes, people, spec.size) >= 0.6, b
+
+
+def test_random_people_face_open_floor():
+    """Before: 57 of the 120 people in seeds 1-60 had under 0.8 m of floor (a robot-sized disc,
+    the hand-over distance) in front of their face; after, 6 (crowded rooms: the clearest turn)."""
+    short = 0
+    for seed in range(1, 61):
+        spec = random_home(seed, (0,))
+        boxes = bf.footprint_boxes(spec.furniture)
+        for p in spec.people:
+            others = [(q.x, q.y, 0.2) for q in spec.people if q is not p] + [(b.x, b.y, 0.25) for b in spec.bins]
+            short += bf.front_clearance(p.x, p.y, p.yaw, PERSON_DEPTH, boxes, others, spec.size) < 0.8
+    assert short <= 8
