@@ -27,7 +27,7 @@ yet, frontiers within ``sighting_radius`` of the last sighting are multiplied by
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Mapping
 
 import cv2
@@ -187,6 +187,33 @@ def find_frontiers(free: np.ndarray, unknown: np.ndarray, occupied: np.ndarray,
         report.frontiers.append(Frontier(cell, goal, size, area, dist, score, near))
     report.frontiers.sort(key=lambda f: (-f.score, f.distance, f.goal_cell))
     return report
+
+
+#: at a re-choice the frontier being driven to is kept unless another scores this many times more
+SWITCH_FACTOR = 1.5
+#: the frontier within this distance (m) of the goal being driven to is that goal's (a cluster's
+#: goal cell shifts as the map grows around it)
+SAME_FRONTIER = 0.5
+
+
+def prefer_current(frontiers: list[Frontier], current: tuple[float, float] | None,
+                   factor: float = SWITCH_FACTOR, radius: float = SAME_FRONTIER) -> list[Frontier]:
+    """``frontiers`` (best first) with the goal being driven to (``current``) first while its
+    cluster is still a frontier and no other outscores it ``factor`` times; kept at ``current``
+    itself, so the progress timer (:meth:`FrontierBlacklist.pursue`) runs on.
+
+    Why: exploration re-chooses every few seconds, and two frontiers whose scores cross as the
+    robot moves between them were chosen by turns, each choice turning the robot back, for the
+    last 300 s of a search (navigation random world 15, knobs on: a timeout 4.2 m from the
+    banana). A new choice must be clearly better than the one in hand."""
+    if current is None or not frontiers:
+        return frontiers
+    near = [(math.hypot(f.goal[0] - current[0], f.goal[1] - current[1]), i) for i, f in enumerate(frontiers)]
+    d, i = min(near)
+    if d > radius or frontiers[0].score > factor * frontiers[i].score:
+        return frontiers
+    kept = replace(frontiers[i], goal=(float(current[0]), float(current[1])))
+    return [kept, *frontiers[:i], *frontiers[i + 1:]]
 
 
 def _disk_sum(mask: np.ndarray, radius_cells: float) -> np.ndarray:

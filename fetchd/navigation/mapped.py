@@ -21,7 +21,7 @@ from ..targets import Kind, Target
 from .approach import Approach
 from .astar import nearest_free
 from .commands import Command, failed, stop
-from .frontiers import find_frontiers
+from .frontiers import find_frontiers, prefer_current
 from .job import Job
 from .outcome import Cause
 from .reactive import forward_clearance, travel_room
@@ -144,7 +144,8 @@ class MappedBehaviours:
                                      sighting=sighting_xy, traversable=~blocked)
         # each failed plan can cost up to the expansion cap; try a few per cycle (failures are
         # blacklisted, so the next cycle moves on) rather than stall a lockstep frame for seconds
-        best = [(f.goal, "exploring towards") for f in self.report.frontiers[:MAX_PLANS_PER_CYCLE]]
+        ranked = prefer_current(self.report.frontiers, job.goal_frontier)
+        best = [(f.goal, "exploring towards") for f in ranked[:MAX_PLANS_PER_CYCLE]]
         cmd = self._pursue_first(job, best, pose, now, blocked, reach=0.0)
         if cmd is not None:
             return cmd

@@ -196,3 +196,20 @@ def test_a_tag_search_counts_floor_seen_only_from_afar_as_unsearched():
     east = [f for f in frontiers(Target.parse("tag:0")) if f.goal[0] > 1.0]
     assert east, "a tag search has not looked at the room's east end from near"
     assert all(2.0 < f.goal[0] < 3.2 and abs(f.goal[1]) < 1.0 for f in east)
+
+
+def test_the_frontier_in_hand_is_kept_unless_another_is_clearly_better():
+    """Two frontiers whose scores cross as the robot drives between them were chosen by turns for
+    300 s (random world 15); a re-choice keeps the goal in hand unless outscored 1.5 times."""
+    from fetchd.navigation.frontiers import SWITCH_FACTOR, Frontier, prefer_current
+
+    def f(x, score):
+        return Frontier((0, 0), (x, 0.0), 10, 1.0, 1.0, score)
+
+    a, b = f(1.0, 1.0), f(5.0, 1.4)
+    ranked = prefer_current([b, a], current=(1.2, 0.1))
+    assert ranked[0].goal == (1.2, 0.1) and ranked[1] is b, "kept, at the goal in hand itself"
+    assert prefer_current([f(5.0, SWITCH_FACTOR + 0.1), a], current=(1.2, 0.1))[0].goal == (5.0, 0.0)
+    assert prefer_current([b, a], current=(3.0, 3.0))[0] is b, "the goal in hand is no longer a frontier"
+    assert prefer_current([b, a], current=None)[0] is b
+    assert prefer_current([], current=(1.0, 0.0)) == []
