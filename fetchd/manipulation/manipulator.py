@@ -155,7 +155,7 @@ class Manipulator(GraspPhases, PlacePhases):
                 # a cycle may have renewed a command between the stop and this lock: end them all,
                 # so a stop or an e-stop leaves nothing of the job moving
                 self.robot.joints.drop("arm", "gripper", "head")
-                if job.phase == "reposition":
+                if job.phase in ("reposition", "place_look", "place_forward"):
                     self.robot.stop_base()
             return self.status()
 

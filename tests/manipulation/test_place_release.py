@@ -16,7 +16,7 @@ import pytest
 
 from fetchd.description import grasp_pose
 from fetchd.drivers.types import Pose2D
-from fetchd.manipulation.placing import BIN_MIDDLE_BEHIND, BIN_MIN_BEHIND, PLACE_YAWS, RELEASE_OPENS, PlaceError
+from fetchd.manipulation.placing import BIN_BACK_MAX, BIN_MIDDLE_BEHIND, BIN_MIN_BEHIND, PLACE_YAWS, RELEASE_OPENS, PlaceError
 from fetchd.manipulation.poses import named_pose, pose_height
 from fetchd.manipulation.ticker import FRAME_LATE, TICK_S
 
@@ -159,6 +159,77 @@ def test_a_bin_seen_again_from_the_look_gets_its_drop(tmp_path):
     notes = [e.get("note") for e in rig.events if e.get("state") == "progress" and e.get("phase") == "place_above"]
     assert notes == ["tag:0 in view again"]
     assert rig.manip.holding is None
+
+
+class SeenFromBack(TagPerception):
+    """Tag 0, last seen 12 s ago, until the base stands ``back`` m behind where it started: seen
+    then, and from there on last seen then, from there (a tracker's ``last_stamp``, ``seen_from``)."""
+
+    def __init__(self, rig, back: float | None) -> None:
+        super().__init__((0.3, 0.0, 0.15), rig.clock, age=12.0)
+        self.rig, self.back, self.start = rig, back, rig.robot.pose
+        self.seen_at = rig.clock.now() - 12.0
+
+    def best(self, key: str):
+        pose = self.rig.robot.pose
+        if self.back is not None and self.start.x - pose.x >= self.back:     # the base faces +x
+            self.seen_at, self.seen_from = self.rig.clock.now(), pose
+        self.age = self.rig.clock.now() - self.seen_at
+        return super().best(key)
+
+
+def test_a_tag_hidden_at_the_bin_is_seen_by_backing_up_and_the_drop_follows_from_the_bin(tmp_path):
+    """The carry pose's forearm hides the top of a tag from about 0.7 m in (random world 5: "not in
+    view after looking 4 s"): the place backs the base up over the floor it swept, the head on the
+    old sighting, until the tag is seen, comes forward to where it began and drops."""
+    rig = _holding(tmp_path)
+    asked = []
+    rig.manip.navigator = SimpleNamespace(room_behind=lambda limit: asked.append(limit) or limit)
+    rig.manip.perception = SeenFromBack(rig, back=0.2)
+    start = rig.robot.pose
+    rig.manip.place(target="tag:0")
+    assert rig.manip._job.phase == "place_look"
+    backed = []
+    result = _run_watching(rig, lambda: backed.append(start.x - rig.robot.pose.x))
+    assert result["result"] == "placed", result
+    assert asked == [BIN_BACK_MAX]
+    assert 0.19 <= max(backed) <= 0.26, "backed until the tag was seen, not to the limit"
+    assert abs(rig.robot.pose.x - start.x) <= 0.02 and abs(rig.robot.pose.y - start.y) <= 0.01
+    notes = [e.get("note") for e in rig.events if e.get("state") == "progress"]
+    assert any("in view again from 0.2" in (n or "") for n in notes)
+    assert "tag:0 seen from further back; at the bin again" in notes
+
+
+@pytest.mark.parametrize("room", [0.0, BIN_BACK_MAX])
+def test_a_tag_never_seen_again_fails_with_the_base_stopped_and_never_backed_past_its_room(tmp_path, room):
+    rig = _holding(tmp_path)
+    rig.manip.navigator = SimpleNamespace(room_behind=lambda limit: min(room, limit))
+    rig.manip.perception = SeenFromBack(rig, back=None)
+    start = rig.robot.pose
+    rig.manip.place(target="tag:0")
+    backed = []
+    result = _run_watching(rig, lambda: backed.append(start.x - rig.robot.pose.x))
+    assert result["result"] == "failed" and result["cause"] == "not_found", result
+    assert max(backed) <= room + 0.03
+    assert ("not known clear to back up" in result["reason"]) == (room == 0.0)
+    assert rig.manip.holding is not None
+    after = rig.robot.pose
+    for _ in range(100):                        # 2 s more: the base stays where it stopped
+        rig.robot.loop.step()
+    assert math.hypot(rig.robot.pose.x - after.x, rig.robot.pose.y - after.y) < 0.005
+
+
+def _run_watching(rig, watch, seconds: float = 40.0) -> dict:
+    """:func:`_run`, calling ``watch`` every tick."""
+    end = rig.clock.now() + seconds
+    while not rig.results() and rig.clock.now() < end:
+        rig.manip.ticker.tick(rig.clock.now())
+        watch()
+        stop = rig.clock.now() + TICK_S
+        while rig.clock.now() < stop - 1e-9:
+            rig.robot.loop.step()
+    (result,) = rig.results()
+    return result
 
 
 @pytest.mark.parametrize("age", [8.0, 35.0])
