@@ -255,7 +255,7 @@ class Manipulator(GraspPhases, PlacePhases):
         joints, gripper = self.readings()
         progress = self.runner.update(job.move, now, joints, gripper)
         if progress.value == "moving":
-            self.runner.send(job.move)
+            self.runner.send(job.move, now, joints)
         return progress
 
     def advance(self, job: ManipJob, now: float, next_phase: str, make_next) -> tuple[Cause, str] | None:

@@ -16,6 +16,15 @@ short of a waypoint for ``settle_time`` is *blocked*; one that has not
 arrived after ``move_timeout`` has *timed out*. Intermediate waypoints are
 passed at a looser tolerance (three times), so a descent is one smooth line
 rather than a stop at every step.
+
+The command sent is not the waypoint itself but a setpoint that travels to it from
+where the arm stood when the waypoint became current, at ``max_joint_speed`` for
+the joint that moves most (the others in proportion, so all arrive together). A
+servo told to go straight to a target a quarter turn away swings at its own top
+speed: in the simulator a drop into a bin swung the waist 75° in 0.4 s with the
+object held, and the reaction skidded the base 18° round on its wheels, which
+the wheel odometry never saw — the drop landed beside the bin and the map took
+the robot's word for its heading.
 """
 
 from __future__ import annotations
@@ -52,9 +61,28 @@ class ArmMove:
     _last_a: float | None = None
     _still_since: float | None = None
     _gripper_still_since: float | None = None
+    _segment: tuple[int, dict, float] | None = None    # (waypoint index, where the arm stood, when)
 
     def targets(self) -> Mapping[str, float] | None:
         return self.waypoints[self.index] if self.waypoints else None
+
+    def setpoint(self, now: float, joints: Mapping[str, float], max_speed: float) -> Mapping[str, float] | None:
+        """The command for this cycle: the current waypoint, or with ``max_speed`` (rad/s) > 0
+        the point on the way to it from where the arm stood (``joints``) when it became
+        current, reached at that speed by the joint with the farthest to go."""
+        target = self.targets()
+        if target is None or max_speed <= 0:
+            return target
+        if self._segment is None or self._segment[0] != self.index:
+            start = {n: float(joints.get(n, v)) for n, v in target.items()}
+            start = {n: (v if math.isfinite(v) else float(target[n])) for n, v in start.items()}
+            self._segment = (self.index, start, now)
+        _, start, t0 = self._segment
+        span = max((abs(float(target[n]) - start[n]) for n in target), default=0.0)
+        if span <= 1e-9:
+            return target
+        k = min(1.0, max_speed * (now - t0) / span)
+        return {n: start[n] + k * (float(target[n]) - start[n]) for n in target}
 
     def to_dict(self) -> dict:
         return {"move": self.name, "waypoint": self.index, "waypoints": len(self.waypoints),
@@ -68,9 +96,14 @@ class MoveRunner:
         self.robot = robot
         self.cfg = cfg
 
-    def send(self, move: ArmMove) -> None:
-        """(Re)issue the current waypoint and gripper target; raises CommandRejected from the robot."""
-        targets = move.targets()
+    def send(self, move: ArmMove, now: float | None = None, joints: JointState | None = None) -> None:
+        """(Re)issue the current waypoint's setpoint (:meth:`ArmMove.setpoint`; the waypoint itself
+        without ``now`` and ``joints``) and the gripper target; raises CommandRejected from the robot."""
+        speed = float(getattr(self.cfg, "max_joint_speed", 0.0) or 0.0)
+        if now is not None and joints is not None:
+            targets = move.setpoint(now, joints.as_dict(), speed)
+        else:
+            targets = move.targets()
         if targets is not None:
             self.robot.move_arm(dict(targets), self.cfg.command_duration, source="manipulation")
         if move.aperture is not None:

@@ -30,6 +30,7 @@ FIELDS: dict[str, Field] = {
     "aperture_tolerance": Field(0.003, number(0.0005, 0.02), "m: an aperture this near its target has reached it"),
     "settle_time": Field(0.4, number(0.0, 5.0), "a gripper (or arm) whose reading moved less than the tolerance for this long has stopped"),
     "move_timeout": Field(8.0, number(0.5, 60.0), "each arm or gripper move must arrive (or stop) within this long, or the job fails"),
+    "max_joint_speed": Field(1.0, number(0.0, 20.0), "rad/s: an arm move's setpoint travels to each waypoint no faster than this, the joint that moves most setting the pace (0: the servos' own speed); a fast swing's reaction skids the base on its wheels"),
     "command_duration": Field(0.45, number(0.05, 5.0), "deadline (s) of each arm and base command, renewed every cycle: a stalled job leaves a robot that holds (at most limits.command_timeout for the base)"),
     "look_timeout": Field(6.0, number(0.5, 60.0), "seconds to find and centre the target in the image (tilt sweep) before the grasp fails not_found"),
     "centre_tolerance": Field(0.12, number(0.01, 0.5), "the target is centred when its box centre is within this fraction of the image height of the middle"),

@@ -111,3 +111,22 @@ def test_moved_counts_pixels_too_near_to_measure_as_hidden_not_vacated():
     assert s.vote is Vote.UNKNOWN and "hidden" in s.detail
     after[10:30, 10:30] = 1.0                        # gone: the floor behind it is seen
     assert moved_signal(before, after, (5, 5, 35, 35)).vote is Vote.HELD
+
+
+def test_a_move_s_setpoint_travels_at_the_joint_speed_limit_the_farthest_joint_setting_the_pace():
+    """A servo sent straight to a quarter-turn target swings at its top speed (the simulator's drop
+    swung the waist 75° in 0.4 s and skidded the base 18° round); the setpoint ramps instead."""
+    from fetchd.manipulation.motion import ArmMove
+    move = ArmMove("place_above", ({"waist": 0.0, "shoulder": 0.5},))
+    at = {"waist": 1.5, "shoulder": 0.2}
+    assert move.setpoint(10.0, at, 1.0) == {"waist": 1.5, "shoulder": 0.2}, "starts where the arm stands"
+    half = move.setpoint(10.75, {"waist": 0.9, "shoulder": 0.4}, 1.0)
+    assert half["waist"] == pytest.approx(0.75) and half["shoulder"] == pytest.approx(0.35), \
+        "1.5 rad to go at 1 rad/s: half way at 0.75 s, the shoulder in proportion"
+    assert move.setpoint(12.0, at, 1.0) == {"waist": 0.0, "shoulder": 0.5}, "there, and held there"
+    assert ArmMove("x", ({"waist": 0.0},)).setpoint(0.0, at, 0.0) == {"waist": 0.0}, "0: no limit"
+    two = ArmMove("x", ({"waist": 0.0}, {"waist": -0.5}))
+    two.setpoint(0.0, {"waist": 0.2}, 1.0)
+    two.index = 1                                 # the next waypoint ramps from where the arm is then
+    assert two.setpoint(1.0, {"waist": 0.02}, 1.0) == {"waist": pytest.approx(0.02)}
+    assert two.setpoint(1.26, {"waist": 0.02}, 1.0)["waist"] == pytest.approx(-0.24)
