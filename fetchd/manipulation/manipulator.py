@@ -39,6 +39,7 @@ from ..navigation.params import with_clearance
 from ..perception.frame_pump import FramePump
 from ..settings import section
 from ..targets import Target, TargetError
+from .bin_look import BinLookPhases
 from .grasping import GraspPhases
 from .ik import TopDownIK
 from .job import ManipJob
@@ -57,7 +58,7 @@ class ManipulationError(FetchdError):
     """A request that cannot be started (bad target or point, busy, nothing held)."""
 
 
-class Manipulator(GraspPhases, PlacePhases):
+class Manipulator(GraspPhases, PlacePhases, BinLookPhases):
     """Owns the arm's jobs; thread-safe requests, one worker (or the perception thread in lockstep)."""
 
     def __init__(self, config: Mapping[str, Any], robot, perception, navigator, events: EventBus,

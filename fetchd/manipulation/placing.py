@@ -35,7 +35,7 @@ from ..localisation.se2 import between
 from ..targets import Target, TargetError
 from .ik import Unreachable
 from .job import ManipJob
-from .looking import head_pan_towards, look_tilt, world_to_base
+from .looking import world_to_base
 from .motion import ArmMove, Progress
 from .outcome import Cause, ObjectLost, Result
 from .verify import Vote, aperture_signal
@@ -65,20 +65,6 @@ BIN_SIGHTING_MAX_AGE = 5.0
 #: random world 2: last seen 0.72 m and 51° before the robot stopped at the bin, the look there
 #: blind, then three refused drops); the localiser holds the map over a metre of travel
 BIN_SIGHTING_MAX_TRAVEL, BIN_SIGHTING_MAX_TURN = 1.0, math.radians(60)
-#: a drop whose tag was seen longer ago first looks where it was, for this long (s), to see it again
-BIN_LOOK_TIME = 4.0
-#: ... then, still not seeing it, backs the base up to this far (m) at this speed (m/s), the head
-#: kept on the old sighting, and comes forward again once the tag is seen: the carry pose's
-#: forearm, 0.1 m below the camera, hides the top of a tag from about 0.7 m in, so a robot
-#: standing at the bin cannot see its tag (random world 5: a drop failed "not in view after
-#: looking 4 s" at the bin). Backing is over floor the robot's footprint swept coming in.
-BIN_BACK_MAX, BIN_BACK_SPEED = 0.35, 0.06
-#: ... and gives up this long (s) after the backing began
-BIN_BACK_TIME = BIN_BACK_MAX / BIN_BACK_SPEED + 3.0
-#: a base move of the look is done within this (m)
-BIN_BACK_DONE = 0.01
-
-
 class PlaceError(FetchdError):
     """A place request with a point the arm cannot use."""
 
@@ -191,86 +177,14 @@ class PlacePhases:
         moved = between(then, self.robot.pose)
         return math.hypot(moved.x, moved.y) <= BIN_SIGHTING_MAX_TRAVEL and abs(moved.theta) <= BIN_SIGHTING_MAX_TURN
 
-    def _phase_place_look(self, job: ManipJob, frame, detections, now: float) -> None:
-        """The head on the bin's old sighting until perception sees its tag again (see
-        :meth:`stale_bin`); not seen within BIN_LOOK_TIME, the base backs up over the floor it
-        came in on, the head kept on the sighting, until it is (:data:`BIN_BACK_MAX`)."""
-        best = self.perception.best(job.place_target)
-        if best is not None and float(best.last_stamp) >= job.phase_started:
-            self.robot.stop_base()
-            if job.look_origin is not None:
-                self.enter(job, "place_forward", f"{job.place_target} in view again from "
-                                                 f"{self._backed(job):.2f} m back; coming forward")
-                return
-            self._plan_drop(job, f"{job.place_target} in view again")
-            return
-        waited = now - job.phase_started
-        if waited <= BIN_LOOK_TIME:
-            return
-        if job.look_origin is None:
-            room = self._room_behind()
-            if room < BIN_BACK_DONE * 5:
-                self._finish(Result.FAILED, Cause.NOT_FOUND,
-                             f"place: {job.place_target} is not in view after looking {BIN_LOOK_TIME:g} s where "
-                             "it was last seen, and the floor behind is not known clear to back up and look "
-                             "from further; approach it again")
-                return
-            job.look_origin, job.look_back = self.robot.pose, min(BIN_BACK_MAX, room)
-        if waited > BIN_LOOK_TIME + BIN_BACK_TIME:
-            self.robot.stop_base()
-            self._finish(Result.FAILED, Cause.NOT_FOUND,
-                         f"place: {job.place_target} is not in view after looking {BIN_LOOK_TIME:g} s where "
-                         f"it was last seen and from {self._backed(job):.2f} m further back; approach it again")
-            return
-        if self._backed(job) < job.look_back - BIN_BACK_DONE:
-            self.robot.drive(-BIN_BACK_SPEED, 0.0, self.cfg.command_duration, source="manipulation")
-        else:
-            self.robot.stop_base()
-        self._keep_looking_at(best)
-
-    def _phase_place_forward(self, job: ManipJob, frame, detections, now: float) -> None:
-        """Back to where the look began, straight forward over the floor just backed across,
-        then the drop from the fresh sighting."""
-        if self._backed(job) > BIN_BACK_DONE:
-            self.robot.drive(min(BIN_BACK_SPEED, max(0.03, self._backed(job))), 0.0,
-                             self.cfg.command_duration, source="manipulation")
-            if now - job.phase_started > BIN_BACK_TIME:
-                self.robot.stop_base()
-                self._finish(Result.FAILED, Cause.TIMEOUT, "place: the base did not come forward to the bin "
-                                                           "after backing up to see its tag")
-            return
-        self.robot.stop_base()
-        self._plan_drop(job, f"{job.place_target} seen from further back; at the bin again")
-
     def _plan_drop(self, job: ManipJob, note: str) -> None:
+        """The drop from the bin's latest sighting, then ``place_above`` (see :mod:`.bin_look`)."""
         try:
             job.place_point, job.line = self._place_plan(None, job.place_target)
         except PlaceError as exc:
             self._finish(Result.FAILED, Cause.OUT_OF_REACH, str(exc))
             return
         self.enter(job, "place_above", note)
-
-    def _backed(self, job: ManipJob) -> float:
-        """How far (m) the base stands behind where the look began, along the heading it had."""
-        o, pose = job.look_origin, self.robot.pose
-        if o is None:
-            return 0.0
-        return -((pose.x - o.x) * math.cos(o.theta) + (pose.y - o.y) * math.sin(o.theta))
-
-    def _room_behind(self) -> float:
-        """How far (m, up to BIN_BACK_MAX) the base may back up: over floor its footprint swept
-        on the way in (the map's ``swept`` cells, the robot's radius behind its centre); 0 with
-        no map."""
-        room = getattr(self.navigator, "room_behind", None)
-        return 0.0 if room is None else float(room(BIN_BACK_MAX))
-
-    def _keep_looking_at(self, best) -> None:
-        """The head on ``best``'s position from where the base stands now."""
-        if best is None:
-            return
-        at = world_to_base(self.robot.pose, best.position)
-        pan = head_pan_towards(self.description, at)
-        self.robot.move_head(pan, look_tilt(self.description, at, pan), None, source="manipulation")
 
     def _bin_plan(self, target) -> tuple[tuple[float, float, float], tuple]:
         """A drop into the bin behind tag ``target``: its middle if the arm reaches it at the drop

@@ -16,7 +16,8 @@ import pytest
 
 from fetchd.description import grasp_pose
 from fetchd.drivers.types import Pose2D
-from fetchd.manipulation.placing import BIN_BACK_MAX, BIN_MIDDLE_BEHIND, BIN_MIN_BEHIND, PLACE_YAWS, RELEASE_OPENS, PlaceError
+from fetchd.manipulation.bin_look import BIN_BACK_MAX, SIDE_BEARING
+from fetchd.manipulation.placing import BIN_MIDDLE_BEHIND, BIN_MIN_BEHIND, PLACE_YAWS, RELEASE_OPENS, PlaceError
 from fetchd.manipulation.poses import named_pose, pose_height
 from fetchd.manipulation.ticker import FRAME_LATE, TICK_S
 
@@ -129,12 +130,12 @@ def test_a_bin_too_far_for_a_drop_above_its_rim_is_refused_with_the_reason(tmp_p
 
 
 def test_a_bin_not_seen_lately_is_looked_for_where_it_was_and_not_dropped_into_blind(tmp_path):
-    """The tag last seen 12 s ago: the map may have drifted since (a warped map once dropped a
+    """The tag last seen 30 s ago: the map may have drifted since (a warped map once dropped a
     banana 2.6 m from the bin and called it delivered), so the drop needs the tag in view. The
-    place turns the head to where the tag was seen; the tag not seen again there, it fails
-    ``not_found`` with the arm where it was and the object still held."""
+    place turns the head to where the tag was seen, then the base to see it past the arm; the
+    tag not seen again, it fails ``not_found`` with the arm where it was and the object still held."""
     rig = _holding(tmp_path)
-    rig.manip.perception = TagPerception((0.25, 0.2, 0.15), rig.clock, age=12.0)
+    rig.manip.perception = TagPerception((0.25, 0.2, 0.15), rig.clock, age=30.0)
     before = rig.robot.drivers["arm"].joint_state().as_dict()
     rig.manip.place(target="tag:0")
     assert rig.manip._job.phase == "place_look"
@@ -144,7 +145,8 @@ def test_a_bin_not_seen_lately_is_looked_for_where_it_was_and_not_dropped_into_b
     assert rig.manip.holding is not None
     assert rig.robot.drivers["arm"].joint_state().as_dict() == before
     pan = rig.robot.drivers["head"].state().pan
-    assert pan == pytest.approx(math.atan2(0.2, 0.25), abs=0.2)       # it looked towards the old sighting
+    # with no map to back up on, it turned to look past the arm, the head on the old sighting
+    assert pan == pytest.approx(-SIDE_BEARING, abs=0.06)
 
 
 def test_a_bin_seen_again_from_the_look_gets_its_drop(tmp_path):
@@ -197,7 +199,40 @@ def test_a_tag_hidden_at_the_bin_is_seen_by_backing_up_and_the_drop_follows_from
     assert abs(rig.robot.pose.x - start.x) <= 0.02 and abs(rig.robot.pose.y - start.y) <= 0.01
     notes = [e.get("note") for e in rig.events if e.get("state") == "progress"]
     assert any("in view again from 0.2" in (n or "") for n in notes)
-    assert "tag:0 seen from further back; at the bin again" in notes
+    assert "tag:0 seen again; at the bin again" in notes
+
+
+class SeenWhenTurned(SeenFromBack):
+    """Tag 0 at the bin, seen only once the base has turned ``turn`` rad left (past the forearm)."""
+
+    def __init__(self, rig, turn: float) -> None:
+        super().__init__(rig, back=None)
+        self.turn = turn
+
+    def best(self, key: str):
+        pose = self.rig.robot.pose
+        if pose.theta - self.start.theta >= self.turn:
+            self.seen_at, self.seen_from = self.rig.clock.now(), pose
+        self.age = self.rig.clock.now() - self.seen_at
+        return TagPerception.best(self, key)
+
+
+def test_with_no_floor_to_back_up_on_the_base_turns_to_see_the_tag_past_the_arm_and_turns_back(tmp_path):
+    """Random world 2: 0.08 m of swept floor behind (the robot had turned at the bin). The base turns
+    until the old sighting lies 58° right, past the elbow's end; seen there, it turns back and drops."""
+    rig = _holding(tmp_path)
+    rig.manip.navigator = SimpleNamespace(room_behind=lambda limit: 0.08)
+    rig.manip.perception = SeenWhenTurned(rig, turn=math.radians(50))
+    start = rig.robot.pose
+    rig.manip.place(target="tag:0")
+    turned = []
+    result = _run_watching(rig, lambda: turned.append(rig.robot.pose.theta - start.theta))
+    assert result["result"] == "placed", result
+    assert math.radians(49) <= max(turned) <= math.radians(62)
+    assert abs(rig.robot.pose.theta - start.theta) <= math.radians(2.5), "turned back before the drop"
+    assert math.hypot(rig.robot.pose.x - start.x, rig.robot.pose.y - start.y) < 0.01, "turned in place"
+    notes = [e.get("note") or "" for e in rig.events if e.get("state") == "progress"]
+    assert any("in view again turned +" in n for n in notes), notes
 
 
 @pytest.mark.parametrize("room", [0.0, BIN_BACK_MAX])
