@@ -17,8 +17,8 @@ Jobs and their phases:
   and creep the base) first;
 * ``pick`` — ``approach`` (navigation's search and approach) then ``grasp``'s;
 * ``place`` — (``place_look``: the head on a bin's stale sighting until its
-  tag is seen again, backing the base up or turning it to see the tag past
-  the carried arm, :mod:`.bin_look`, then ``place_forward`` back to the bin)
+  tag is seen again, turning the base to see the tag past the carried arm,
+  :mod:`.bin_look`, then ``place_face_bin`` to face the bin again)
   → ``place_above`` → ``place_lower`` → ``place_open`` →
   ``place_retreat`` → placed (fingers that opened short are judged after the
   retreat); ``release`` — ``place_open`` where the arm is (opened once more
@@ -78,10 +78,8 @@ class ManipJob:
     # -- place
     place_point: tuple[float, float, float] | None = None       # grasp point above the surface, base frame
     place_target: str | None = None             # the bin's tag (``tag:N``) a place looks for again first
-    look_origin: Any = None                     # map pose where a look that moves the base began (Pose2D)
-    look_stage: str = "still"                   # still | back | turn (see .bin_look)
-    look_since: float = 0.0                     # when the base began to move for the look
-    look_back: float = 0.0                      # how far (m) that look may back up
+    look_origin: Any = None                     # map pose where a look that turns the base began (Pose2D)
+    look_since: float = 0.0                     # when the base began to turn for the look
     look_heading: float = 0.0                   # the heading a look beside the arm turns to (rad)
     look_turned: float | None = None            # when that turn was done
     opens: int = 0                              # gripper opens of this place or release

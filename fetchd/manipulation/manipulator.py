@@ -156,7 +156,7 @@ class Manipulator(GraspPhases, PlacePhases, BinLookPhases):
                 # a cycle may have renewed a command between the stop and this lock: end them all,
                 # so a stop or an e-stop leaves nothing of the job moving
                 self.robot.joints.drop("arm", "gripper", "head")
-                if job.phase in ("reposition", "place_look", "place_forward"):
+                if job.phase in ("reposition", "place_look", "place_face_bin"):
                     self.robot.stop_base()
             return self.status()
 

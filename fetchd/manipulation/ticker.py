@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 #: the manipulation phases that use no camera frame (arm and gripper readings only; ``place_look``
 #: reads perception's latest sighting, which the perception worker keeps up to date)
-FRAMELESS_PHASES = frozenset({"pose", "tuck", "place_look", "place_forward", "place_above", "place_lower",
+FRAMELESS_PHASES = frozenset({"pose", "tuck", "place_look", "place_face_bin", "place_above", "place_lower",
                               "place_open", "place_retreat"})
 #: a frame-driven cycle older than this (s, daemon clock) is late: the ticker cycles instead
 FRAME_LATE = 0.5

@@ -50,7 +50,6 @@ from .frontiers import FrontierBlacklist, FrontierReport
 from .grid import OccupancyGrid
 from .job import Job
 from .localising import NavLocalisation
-from .backing import room_behind
 from .lookout import lookout_scores
 from .map_image import render, save_png
 from .mapped import MappedBehaviours
@@ -146,12 +145,6 @@ class Navigator(MappedBehaviours):
         with self._lock:
             return lookout_scores(self.grid, [(float(x), float(y)) for x, y in spots],
                                   (float(towards[0]), float(towards[1])))
-
-    def room_behind(self, limit: float) -> float:
-        """How far (m, up to ``limit``) the base may back straight up over floor it swept
-        (:func:`.backing.room_behind`): a caller that backs up blind asks first."""
-        with self._lock:
-            return room_behind(self.grid, self.robot.pose, self.cfg.robot_radius, float(limit))
 
     def approach(self, target: Target | str, mode: str | None = None,
                  near: tuple[float, float] | None = None) -> dict:

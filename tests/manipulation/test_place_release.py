@@ -16,7 +16,7 @@ import pytest
 
 from fetchd.description import grasp_pose
 from fetchd.drivers.types import Pose2D
-from fetchd.manipulation.bin_look import BIN_BACK_MAX, SIDE_BEARING
+from fetchd.manipulation.bin_look import SIDE_BEARING
 from fetchd.manipulation.placing import BIN_MIDDLE_BEHIND, BIN_MIN_BEHIND, PLACE_YAWS, RELEASE_OPENS, PlaceError
 from fetchd.manipulation.poses import named_pose, pose_height
 from fetchd.manipulation.ticker import FRAME_LATE, TICK_S
@@ -163,95 +163,55 @@ def test_a_bin_seen_again_from_the_look_gets_its_drop(tmp_path):
     assert rig.manip.holding is None
 
 
-class SeenFromBack(TagPerception):
-    """Tag 0, last seen 12 s ago, until the base stands ``back`` m behind where it started: seen
-    then, and from there on last seen then, from there (a tracker's ``last_stamp``, ``seen_from``)."""
+class SeenFrom(TagPerception):
+    """Tag 0, last seen 12 s ago, until ``seen(pose)`` says the robot's pose shows it: seen then,
+    and from there on last seen then, from there (a tracker's ``last_stamp``, ``seen_from``)."""
 
-    def __init__(self, rig, back: float | None) -> None:
+    def __init__(self, rig, seen) -> None:
         super().__init__((0.3, 0.0, 0.15), rig.clock, age=12.0)
-        self.rig, self.back, self.start = rig, back, rig.robot.pose
+        self.rig, self.seen, self.start = rig, seen, rig.robot.pose
         self.seen_at = rig.clock.now() - 12.0
 
     def best(self, key: str):
         pose = self.rig.robot.pose
-        if self.back is not None and self.start.x - pose.x >= self.back:     # the base faces +x
+        if self.seen(self.start, pose):
             self.seen_at, self.seen_from = self.rig.clock.now(), pose
         self.age = self.rig.clock.now() - self.seen_at
         return super().best(key)
 
 
-def test_a_tag_hidden_at_the_bin_is_seen_by_backing_up_and_the_drop_follows_from_the_bin(tmp_path):
-    """The carry pose's forearm hides the top of a tag from about 0.7 m in (random world 5: "not in
-    view after looking 4 s"): the place backs the base up over the floor it swept, the head on the
-    old sighting, until the tag is seen, comes forward to where it began and drops."""
+def test_a_tag_hidden_by_the_arm_at_the_bin_is_seen_with_the_base_turned_and_the_drop_follows(tmp_path):
+    """The carry pose's forearm hides a tag at the drop distance (random world 5: "not in view after
+    looking 4 s"). The base turns in place until the head, panned to the old sighting, looks 58°
+    right of the heading, past the elbow's end; seen there, it turns back and drops."""
     rig = _holding(tmp_path)
-    asked = []
-    rig.manip.navigator = SimpleNamespace(room_behind=lambda limit: asked.append(limit) or limit)
-    rig.manip.perception = SeenFromBack(rig, back=0.2)
+    rig.manip.perception = SeenFrom(rig, lambda start, pose: pose.theta - start.theta >= math.radians(50))
     start = rig.robot.pose
     rig.manip.place(target="tag:0")
     assert rig.manip._job.phase == "place_look"
-    backed = []
-    result = _run_watching(rig, lambda: backed.append(start.x - rig.robot.pose.x))
-    assert result["result"] == "placed", result
-    assert asked == [BIN_BACK_MAX]
-    assert 0.19 <= max(backed) <= 0.26, "backed until the tag was seen, not to the limit"
-    assert abs(rig.robot.pose.x - start.x) <= 0.02 and abs(rig.robot.pose.y - start.y) <= 0.01
-    notes = [e.get("note") for e in rig.events if e.get("state") == "progress"]
-    assert any("in view again from 0.2" in (n or "") for n in notes)
-    assert "tag:0 seen again; at the bin again" in notes
-
-
-class SeenWhenTurned(SeenFromBack):
-    """Tag 0 at the bin, seen only once the base has turned ``turn`` rad left (past the forearm)."""
-
-    def __init__(self, rig, turn: float) -> None:
-        super().__init__(rig, back=None)
-        self.turn = turn
-
-    def best(self, key: str):
-        pose = self.rig.robot.pose
-        if pose.theta - self.start.theta >= self.turn:
-            self.seen_at, self.seen_from = self.rig.clock.now(), pose
-        self.age = self.rig.clock.now() - self.seen_at
-        return TagPerception.best(self, key)
-
-
-def test_with_no_floor_to_back_up_on_the_base_turns_to_see_the_tag_past_the_arm_and_turns_back(tmp_path):
-    """Random world 2: 0.08 m of swept floor behind (the robot had turned at the bin). The base turns
-    until the old sighting lies 58° right, past the elbow's end; seen there, it turns back and drops."""
-    rig = _holding(tmp_path)
-    rig.manip.navigator = SimpleNamespace(room_behind=lambda limit: 0.08)
-    rig.manip.perception = SeenWhenTurned(rig, turn=math.radians(50))
-    start = rig.robot.pose
-    rig.manip.place(target="tag:0")
     turned = []
     result = _run_watching(rig, lambda: turned.append(rig.robot.pose.theta - start.theta))
     assert result["result"] == "placed", result
-    assert math.radians(49) <= max(turned) <= math.radians(62)
+    assert math.radians(49) <= max(turned) <= math.radians(62), "turned until seen, not past"
     assert abs(rig.robot.pose.theta - start.theta) <= math.radians(2.5), "turned back before the drop"
     assert math.hypot(rig.robot.pose.x - start.x, rig.robot.pose.y - start.y) < 0.01, "turned in place"
     notes = [e.get("note") or "" for e in rig.events if e.get("state") == "progress"]
     assert any("in view again turned +" in n for n in notes), notes
+    assert "tag:0 seen again; facing the bin again" in notes
 
 
-@pytest.mark.parametrize("room", [0.0, BIN_BACK_MAX])
-def test_a_tag_never_seen_again_fails_with_the_base_stopped_and_never_backed_past_its_room(tmp_path, room):
+def test_a_tag_never_seen_again_fails_with_the_base_stopped_where_it_turned(tmp_path):
     rig = _holding(tmp_path)
-    rig.manip.navigator = SimpleNamespace(room_behind=lambda limit: min(room, limit))
-    rig.manip.perception = SeenFromBack(rig, back=None)
-    start = rig.robot.pose
+    rig.manip.perception = SeenFrom(rig, lambda start, pose: False)
     rig.manip.place(target="tag:0")
-    backed = []
-    result = _run_watching(rig, lambda: backed.append(start.x - rig.robot.pose.x))
+    result = _run_watching(rig, lambda: None)
     assert result["result"] == "failed" and result["cause"] == "not_found", result
-    assert max(backed) <= room + 0.03
-    assert ("not known clear to back up" in result["reason"]) == (room == 0.0)
+    assert "nor with the base turned to see it beside the arm" in result["reason"]
     assert rig.manip.holding is not None
     after = rig.robot.pose
     for _ in range(100):                        # 2 s more: the base stays where it stopped
         rig.robot.loop.step()
-    assert math.hypot(rig.robot.pose.x - after.x, rig.robot.pose.y - after.y) < 0.005
+    assert abs(rig.robot.pose.theta - after.theta) < math.radians(0.5)
 
 
 def _run_watching(rig, watch, seconds: float = 40.0) -> dict:
