@@ -53,6 +53,7 @@ class BinLookPhases:
     """Phase handlers ``place_look`` and ``place_face_bin`` (see the module docstring)."""
 
     def _phase_place_look(self, job: ManipJob, frame, detections, now: float) -> None:
+        """``still``, then ``turn`` (see the module docstring), until the tag is seen again."""
         best = self.perception.best(job.place_target)
         if best is not None and float(best.last_stamp) >= job.phase_started:
             self.robot.stop_base()

@@ -23,8 +23,8 @@ the joint that moves most (the others in proportion, so all arrive together). A
 servo told to go straight to a target a quarter turn away swings at its own top
 speed: in the simulator a drop into a bin swung the waist 75° in 0.4 s with the
 object held, and the reaction skidded the base 18° round on its wheels, which
-the wheel odometry never saw — the drop landed beside the bin and the map took
-the robot's word for its heading.
+the wheel odometry never saw: the drop point swung some 0.13 m sideways and the
+map took the wheels' word for the heading.
 """
 
 from __future__ import annotations

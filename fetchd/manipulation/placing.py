@@ -65,6 +65,8 @@ BIN_SIGHTING_MAX_AGE = 5.0
 #: random world 2: last seen 0.72 m and 51° before the robot stopped at the bin, the look there
 #: blind, then three refused drops); the localiser holds the map over a metre of travel
 BIN_SIGHTING_MAX_TRAVEL, BIN_SIGHTING_MAX_TURN = 1.0, math.radians(60)
+
+
 class PlaceError(FetchdError):
     """A place request with a point the arm cannot use."""
 

@@ -15,8 +15,8 @@ detection there between them, withdraw the target (the tracker drops the track);
 detection there resets the count.
 
 What it never counts: a spot outside the image or too near its edge, beyond
-``max_range`` (a small far object is missed by real detectors), nearer than ``min_range``
-(below the camera's view), with no depth at it, or behind something nearer — the carried
+:data:`MAX_RANGE` (a small far object is missed by real detectors), nearer than
+:data:`MIN_RANGE` (below the camera's view), with no depth at it, or behind something nearer — the carried
 object, a table edge seen from below, the robot's own arm.
 """
 
@@ -117,9 +117,6 @@ class Refuter:
             return False
         self._count[track_id] = n = self._count.get(track_id, 0) + 1
         return n >= self.misses
-
-    def count(self, track_id: int) -> int:
-        return self._count.get(track_id, 0)
 
     def forget(self, track_id: int) -> None:
         self._count.pop(track_id, None)

@@ -10,8 +10,8 @@ nearest heading that is (or, in a crowded room, the clearest), with no extra ran
 later draw of a seed stays the same.
 
 People get the same rule: a person is found by the face and handed the object in front of them,
-and nobody stands with their nose to a wall (random world 12: the astronaut faced one, and a
-delivery to them timed out searching for a face no spot could see).
+and nobody stands with their nose to a wall (random world 12: the astronaut faced one with
+0.6 m of floor between, and a delivery to them timed out searching for the face).
 """
 
 from __future__ import annotations
