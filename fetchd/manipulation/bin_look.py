@@ -75,8 +75,7 @@ class BinLookPhases:
     def _look_beside(self, job: ManipJob, best, now: float) -> None:
         turn = wrap_angle(job.look_heading - self.robot.pose.theta)
         if abs(turn) > TURN_DONE and job.look_turned is None:
-            self.robot.drive(0.0, math.copysign(min(SIDE_TURN_RATE, max(0.1, 2 * abs(turn))), turn),
-                             self.cfg.command_duration, source="manipulation")
+            self._turn_base(turn)
             if now - job.look_since > math.pi / SIDE_TURN_RATE + 3.0:
                 self.robot.stop_base()
                 self._finish(Result.FAILED, Cause.TIMEOUT, "place: the base did not turn to look beside the "
@@ -100,8 +99,7 @@ class BinLookPhases:
             return
         turn = wrap_angle(job.look_origin.theta - self.robot.pose.theta)
         if abs(turn) > TURN_DONE:
-            self.robot.drive(0.0, math.copysign(min(SIDE_TURN_RATE, max(0.1, 2 * abs(turn))), turn),
-                             self.cfg.command_duration, source="manipulation")
+            self._turn_base(turn)
             return
         self.robot.stop_base()
         self._plan_drop(job, f"{job.place_target} seen again; facing the bin again")
@@ -120,10 +118,17 @@ class BinLookPhases:
     def _look_moved(self, job: ManipJob) -> str:
         return f"turned {math.degrees(wrap_angle(self.robot.pose.theta - job.look_origin.theta)):+.0f}°"
 
+    def _turn_base(self, turn: float) -> None:
+        """One cycle's in-place turn towards ``turn`` (rad, left positive), slowing near the end."""
+        rate = min(SIDE_TURN_RATE, max(0.1, 2 * abs(turn)))
+        self.robot.drive(0.0, math.copysign(rate, turn), self.cfg.command_duration, source="manipulation")
+
     def _keep_looking_at(self, best) -> None:
         """The head on ``best``'s position from where the base stands now."""
-        if best is None:
-            return
-        at = world_to_base(self.robot.pose, best.position)
+        if best is not None:
+            self.look_at(world_to_base(self.robot.pose, best.position))
+
+    def look_at(self, at) -> None:
+        """The head on ``at`` (x, y, z in the base frame)."""
         pan = head_pan_towards(self.description, at)
         self.robot.move_head(pan, look_tilt(self.description, at, pan), None, source="manipulation")

@@ -43,7 +43,6 @@ from .bin_look import BinLookPhases
 from .grasping import GraspPhases
 from .ik import TopDownIK
 from .job import ManipJob
-from .looking import head_pan_towards, look_tilt
 from .motion import MoveRunner, Progress
 from .outcome import Attempt, Cause, ManipOutcome, Result
 from .params import GraspSettings
@@ -116,8 +115,7 @@ class Manipulator(GraspPhases, PlacePhases, BinLookPhases):
         if seen_at is not None:
             job = ManipJob("place", phase="place_look", place_target=str(Target.parse(target)))
             status = self._begin(job)          # refused here on an e-stop or fault, before the head moves
-            pan = head_pan_towards(self.description, seen_at)
-            self.robot.move_head(pan, look_tilt(self.description, seen_at, pan), None, source="manipulation")
+            self.look_at(seen_at)
             log.info("manipulation: place into the bin behind %s: looking where it was last seen, "
                      "(%.2f, %.2f) in the base frame", target, seen_at[0], seen_at[1])
             return status

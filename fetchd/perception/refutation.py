@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..drivers.types import Pose2D, RGBDFrame
-from .geometry import invert_transform, pose2d_matrix, transform_points
+from .geometry import camera_to_world, invert_transform, project, transform_points
 
 #: frames running in which the spot was in plain view and empty before a target is withdrawn
 MISSES = 5
@@ -59,12 +59,10 @@ class SpotView:
 def view_of(frame: RGBDFrame, pose: Pose2D, point) -> SpotView | None:
     """The world ``point`` (x, y, z) seen in ``frame`` taken at base pose ``pose``, or None
     when it lies behind the camera."""
-    world_to_optical = invert_transform(pose2d_matrix(pose) @ np.asarray(frame.camera_pose, dtype=np.float64))
-    x, y, z = transform_points(world_to_optical, np.asarray(point, dtype=np.float64))
-    if z <= 1e-6:
+    world_to_optical = invert_transform(camera_to_world(frame.camera_pose, pose))
+    u, v, z = project(transform_points(world_to_optical, np.asarray(point, dtype=np.float64)), frame.intrinsics)
+    if not z > 1e-6:
         return None
-    intr = frame.intrinsics
-    u, v = intr.fx * x / z + intr.cx, intr.fy * y / z + intr.cy
     depth = float("nan")
     ui, vi = int(round(u)), int(round(v))
     h, w = frame.depth.shape[:2]

@@ -48,6 +48,8 @@ class PerceptionWorker:
         sec = config["perception"]
         self.camera = camera
         self.detector = detector
+        #: the classes the object detector finds: the estimates a frame of its can refute
+        self._detector_names = frozenset(getattr(detector, "names", ()))
         self.poses = poses
         self.events = events
         self.clock = clock
@@ -158,8 +160,7 @@ class PerceptionWorker:
         t0 = time.perf_counter()
         source = frame if getattr(self.detector, "takes_frame", False) else frame.color
         result = self.detector.detect(source)
-        names = frozenset(getattr(self.detector, "names", ()))
-        targets = self._track(frame, result.detections, names.__contains__)
+        targets = self._track(frame, result.detections, self._detector_names.__contains__)
         with self._lock:
             self._timings.append((time.perf_counter() - t0) * 1000.0)
             self._detect_stamps.append(frame.stamp)
