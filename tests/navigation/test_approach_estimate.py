@@ -73,3 +73,23 @@ def test_a_bin_whose_tag_faces_sideways_is_approached_from_the_front_of_the_tag(
 def test_without_a_facing_the_bin_is_approached_along_the_line_to_it(tmp_path):
     (x, y), standoff = _planned_end(tmp_path, (1.5, 0.0), None)
     assert abs(y) < 0.1 and abs(y - standoff) > 0.3, (x, y)
+
+
+def test_an_estimate_withdrawn_mid_approach_sends_the_job_back_to_exploring(tmp_path):
+    """Perception withdraws an estimate it saw empty (fetchd.perception.refutation): the approach
+    drops its path to that spot and searches again rather than drive on to where nothing is."""
+    nav, robot, seen = stub_navigator(tmp_path, grid_size=160)
+    banana = SimpleNamespace(position=(2.5, 0.0, 0.02), n_observations=12, confidence=1.0, last_stamp=0.0)
+    held = {"banana": banana}
+    nav.perception = SimpleNamespace(add_listener=lambda fn: None, best=lambda name: held.get(name))
+    nav.poses = SimpleNamespace(odom_at=lambda stamp: robot.odometry.pose)
+    nav.approach("banana")
+    fr = frame(Scene([]), robot.pose)
+    for _ in range(3):
+        nav.cycle(fr)
+    assert nav._approach.state == "following" and nav.path, "approaching the estimate"
+    held.clear()                                         # withdrawn
+    nav.cycle(fr)
+    assert nav._approach.state == "idle" and nav._job.phase in ("explore", "scan")
+    assert not any(abs(w[0] - 2.5) < 0.6 and abs(w[1]) < 0.6 for w in nav.path[-1:]), nav.path
+    assert not [e for e in seen if e["kind"] == "navigation" and e.get("result") == "reached"]
