@@ -266,6 +266,30 @@ class OccupancyGrid:
             return
         self.swept[r0:r1, c0:c1] |= self._swept_kernel[r0 - (r - k):r1 - (r - k), c0 - (c - k):c1 - (c - k)]
 
+    def mark_obstacles(self, xs: np.ndarray, ys: np.ndarray) -> int:
+        """Hold the world points ``(xs, ys)`` as certain obstacles; returns how many cells that
+        newly made occupied.
+
+        For what the reactive check stopped the robot at: depth nearer the camera than
+        ``ray_min`` never reaches the grid, so a plan from where the robot stands runs straight
+        back into it. Backing up (which brings it into range) was the only cure, and where the
+        map showed something behind, the robot stood planning into it and stopping every
+        0.3 s until the job timed out (random world 13, knobs on). The log-odds go to the
+        limit: a low table top is also cleared by the rays that pass over it to the floor
+        beyond, and one hit's worth went in a frame or two; rays passing through for about two
+        seconds still clear a thing that moved (a person)."""
+        r, c = self.world_to_cell(np.asarray(xs, dtype=np.float64), np.asarray(ys, dtype=np.float64))
+        r, c = np.atleast_1d(r), np.atleast_1d(c)
+        inside = self.in_bounds(r, c)
+        if not np.any(inside):
+            return 0
+        r, c = np.divmod(np.unique(r[inside] * self.size + c[inside]), self.size)
+        with self._lock:
+            newly = int(np.count_nonzero(self.log_odds[r, c] < self._occ))
+            self.log_odds[r, c] = self._limit
+            self.certain[r, c] = True
+        return newly
+
     def _note_views(self, idx: np.ndarray, cam_x: float, cam_y: float) -> None:
         """Lower the nearest-view distance of the cells ``idx`` (flat, distinct) seen from the camera."""
         if idx.size == 0:

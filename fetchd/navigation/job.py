@@ -27,6 +27,8 @@ class Job:
     recover_until: float = -1.0
     tilt: float = LOW_TILT
     reactive_stops: int = 0
+    approach_stops: int = 0                    # an approach's reactive stops since it last got nearer
+    stops_best: float | None = None            # its distance to the target when that count began
     backouts: int = 0                          # times a goto/home backed out of the inflated margin
     restarts: int = 0
     creep_best: float | None = None

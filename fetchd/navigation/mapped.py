@@ -24,7 +24,7 @@ from .commands import Command, failed, stop
 from .frontiers import find_frontiers, prefer_current
 from .job import Job
 from .outcome import Cause
-from .reactive import forward_clearance, travel_room
+from .reactive import Clearance, forward_clearance, travel_room
 from .route import clear_of_obstacles, plan_crossing, plan_route, traversable
 from .sighting import Sighting
 from .squeeze import plan_squeeze, squeeze_traversable
@@ -69,6 +69,9 @@ APPROACH_TIGHT_SLACK, APPROACH_REACH_SLACK = 0.1, 0.35
 FRONT_REACH = 0.15
 #: reactive stops a goto or home takes (each one replans) before it fails as blocked
 MAX_TRAVEL_STOPS = 8
+#: an approach that takes more than MAX_TRAVEL_STOPS reactive stops without getting this much
+#: (m) nearer its target fails unreachable (the mission then tries vision mode)
+APPROACH_STOP_PROGRESS = 0.3
 #: reactive stops on a trip home after which it takes the trail, even where the map has a path:
 #: the map's way keeps running into something the grid does not hold (nearer the camera than
 #: navigation.ray_min, or below the depth band), and the trail is floor the robot drove
@@ -382,7 +385,8 @@ class MappedBehaviours:
             self.robot.stop_base()
         if confirmed is None and approach.state == "idle":
             seen = sighting.world if sighting is not None else None
-            return self._explore(job, pose, now, forward_clearance(frame, self.cfg).distance, seen)
+            self._ahead = forward_clearance(frame, self.cfg)
+            return self._explore(job, pose, now, self._ahead.distance, seen)
         if job.phase in (*SCANS, "explore"):
             job.phase = "approach"
             self.robot.stop_base()
@@ -423,23 +427,40 @@ class MappedBehaviours:
                 # no path yet: keep exploring, preferring frontiers near the sighting
                 approach.request_replan()
                 job.phase = "explore"
-                return self._explore(job, pose, now, forward_clearance(frame, self.cfg).distance,
-                                     cmd.goal)
+                self._ahead = forward_clearance(frame, self.cfg)
+                return self._explore(job, pose, now, self._ahead.distance, cmd.goal)
             self.path = route.waypoints
             self.follower.set_path(route.waypoints)
             return stop("plan", cmd.reason)
         if cmd.kind == "follow":
             box = sighting.box if sighting is not None else None
-            clearance = forward_clearance(frame, self.cfg, box).distance
-            fcmd = self._follow(now, pose, clearance)
+            self._ahead = forward_clearance(frame, self.cfg, box)
+            fcmd = self._follow(now, pose, self._ahead.distance)
             if fcmd.kind == "drive":
                 return fcmd
             if fcmd.kind == "reached":
                 return self._creep(job, pose, approach.goal, travel_room(frame, self.cfg, box), now)
             # a reactive stop, or no path in hand: plan again from the latest estimate
+            if fcmd.kind == "replan" and self._approach_stopped(job, pose, approach.goal):
+                return failed(Cause.UNREACHABLE, f"{job.approach_stops} reactive stops on the way to the "
+                                                 f"{job.target} without getting {APPROACH_STOP_PROGRESS:g} m nearer")
             approach.request_replan()
             return stop("stop", fcmd.reason)
         return cmd
+
+    @staticmethod
+    def _approach_stopped(job: Job, pose: Pose2D, goal) -> bool:
+        """Count a reactive stop of an approach; True once MAX_TRAVEL_STOPS of them came without
+        the robot getting APPROACH_STOP_PROGRESS nearer the target: whatever stops it is not
+        something a replan gets round (it planned, drove and stopped every 0.3 s for the last
+        500 s of a job in random world 13, knobs on, 1.56 m from the banana)."""
+        if goal is None:
+            return False
+        distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
+        if job.stops_best is None or distance < job.stops_best - APPROACH_STOP_PROGRESS:
+            job.stops_best, job.approach_stops = distance, 0
+        job.approach_stops += 1
+        return job.approach_stops > MAX_TRAVEL_STOPS
 
     def _facing(self, target) -> float | None:
         """The map heading a tag target faces (perception's :meth:`facing`), else None."""
@@ -495,6 +516,7 @@ class MappedBehaviours:
         cmd = self.follower.update(now, pose)
         if cmd.kind == "drive" and cmd.linear > 0.0 and clearance < self.cfg.reactive_stop_dist:
             self.follower.clear()
+            self._map_what_stopped(pose)
             job = self._job
             if job is not None:
                 job.recover_until = now + BACKUP_TIME
@@ -505,6 +527,19 @@ class MappedBehaviours:
             return stop("replan", f"obstacle {clearance:.2f} m ahead (reactive stop); backing up, "
                                   f"then replanning")
         return cmd
+
+    def _map_what_stopped(self, pose: Pose2D) -> None:
+        """Put what the reactive check stopped at into the map (:meth:`.grid.OccupancyGrid.mark_obstacles`),
+        at the pose its frame was taken from, so the replan goes round it rather than into it."""
+        ahead: Clearance | None = self._ahead
+        if ahead is None or ahead.near.size == 0:
+            return
+        at = pose if self._frame_pose is None else self._frame_pose
+        c, s = math.cos(at.theta), math.sin(at.theta)
+        bx, by = ahead.near
+        added = self.grid.mark_obstacles(at.x + c * bx - s * by, at.y + s * bx + c * by)
+        if added:
+            log.info("navigation: %d cells the reactive check stopped at are now obstacles on the map", added)
 
     def _backing(self, job: Job, pose: Pose2D, now: float) -> Command | None:
         """A recovery's backward step, or None (the recovery ends: replan from here) when the map

@@ -55,7 +55,7 @@ from .map_image import render, save_png
 from .mapped import MappedBehaviours
 from .outcome import Cause, NavOutcome
 from .params import section, with_clearance
-from .reactive import forward_clearance
+from .reactive import Clearance, forward_clearance
 from .sighting import Sighting
 from .stall import StallWatch
 from .target_kinds import NEAR_RANGE, kind_of
@@ -101,6 +101,10 @@ class Navigator(MappedBehaviours):
         self._lock = threading.Lock()
         self._pump = FramePump("fetchd-navigator", self.clock, self._safe_cycle)
         self.cycle_ms = 0.0
+        #: this cycle's forward-corridor check and the map pose its frame was taken from, for a
+        #: reactive stop to map what it stopped at (MappedBehaviours._map_what_stopped)
+        self._ahead: Clearance | None = None
+        self._frame_pose: Pose2D | None = None
         self.last_command: Command | None = None
         perception.add_listener(self._pump.offer)
 
@@ -242,6 +246,7 @@ class Navigator(MappedBehaviours):
         if seen.rebuilt:
             self.grid = self.localisation.rebuild(self.grid.origin)
         self.grid.integrate_rays(seen.rays)
+        self._frame_pose, self._ahead = seen.pose, None
         self.localisation.record_path(self.robot.odometry.pose)
         pose = self.robot.pose
         self.grid.mark_swept(pose.x, pose.y)
@@ -277,7 +282,8 @@ class Navigator(MappedBehaviours):
                 self._tilt(job, self._vision.head_tilt(sighting, frame))
                 return cmd
             return self._mapped_approach(job, frame, sighting, pose, now)
-        clearance = forward_clearance(frame, self.cfg).distance
+        self._ahead = forward_clearance(frame, self.cfg)
+        clearance = self._ahead.distance
         if job.kind in ("goto", "home"):
             return self._travel(job, pose, now, clearance, job.goal, reach=0.3)
         return self._explore(job, pose, now, clearance, sighting_xy=None)

@@ -27,8 +27,9 @@ class Cause(str, enum.Enum):
         circle from each spot it could roam to (``vision._scan``).
     ``unreachable``
         the goal is known but the base cannot get there: no path to a ``goto`` /
-        ``home`` goal (``mapped._travel``), or the final creep towards the target
-        stopped gaining ground (``mapped._creep``).
+        ``home`` goal (``mapped._travel``), the final creep towards the target
+        stopped gaining ground (``mapped._creep``), or an approach's reactive stops
+        kept coming without it getting nearer (``mapped._approach_stopped``).
     ``lost_target``
         the approach saw the target, then lost sight of it for
         ``target_lost_timeout`` with no estimate left to restart from

@@ -15,7 +15,7 @@ target itself.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -24,13 +24,23 @@ from ..drivers.types import RGBDFrame
 from .params import section
 
 
+#: corridor points within this (m) beyond the nearest one are what a reactive stop stopped at
+NEAR_BAND = 0.1
+
+
 @dataclass(frozen=True)
 class Clearance:
-    """Forward distance (m) to the nearest corridor obstacle (inf: none) and the verdict."""
+    """Forward distance (m) to the nearest corridor obstacle (inf: none) and the verdict.
+
+    ``near`` holds the base-frame (x, y) of the corridor points within NEAR_BAND of the
+    nearest (2×K): what the robot stopped at, for the map to hold when the grid cannot
+    (nearer the camera than ``ray_min``; see :meth:`.grid.OccupancyGrid.mark_obstacles`).
+    """
 
     distance: float
     blocked: bool
     points: int
+    near: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)), compare=False, repr=False)
 
 
 def _base_points(frame: RGBDFrame, exclude_box: Sequence[float] | None, stride: int) -> np.ndarray:
@@ -59,8 +69,10 @@ def forward_clearance(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[floa
     ahead = (base[0] > cfg.robot_radius) & (np.abs(base[1]) <= half) & band
     if not ahead.any():
         return Clearance(math.inf, False, 0)
-    dist = float(base[0][ahead].min())
-    return Clearance(dist, dist < cfg.reactive_stop_dist, int(ahead.sum()))
+    xs, ys = base[0][ahead], base[1][ahead]
+    dist = float(xs.min())
+    close = xs <= dist + NEAR_BAND
+    return Clearance(dist, dist < cfg.reactive_stop_dist, int(ahead.sum()), np.stack((xs[close], ys[close])))
 
 
 def travel_room(frame: RGBDFrame, cfg: Mapping, exclude_box: Sequence[float] | None = None,
