@@ -90,6 +90,15 @@ class Release:
 
 
 @dataclass(frozen=True)
+class Withdraw:
+    """Forget perception's estimate of ``target`` (Target text): the robot stood where it puts the
+    target, looked, and saw nothing there; the next approach searches for it afresh."""
+
+    target: str
+    why: str
+
+
+@dataclass(frozen=True)
 class StopAll:
     reason: str
 
@@ -131,8 +140,8 @@ class Recovery:
     detail: str = ""
 
 
-Action = Union[StartApproach, GoTo, StartGrasp, PlaceOnFloor, PlaceInBin, ArmPose, Release, StopAll, Say,
-               PhaseChanged, Recovery]
+Action = Union[StartApproach, GoTo, StartGrasp, PlaceOnFloor, PlaceInBin, ArmPose, Release, Withdraw, StopAll,
+               Say, PhaseChanged, Recovery]
 #: actions that move the robot
 MOTION = (StartApproach, GoTo, StartGrasp, PlaceOnFloor, PlaceInBin, ArmPose, Release)
 #: actions the runner answers with inputs tagged with their seq

@@ -106,6 +106,10 @@ class Effects:
             self._start_manip(a.seq, lambda: self.manipulator.arm_pose(a.name))
         elif isinstance(a, A.Release):
             self._start_manip(a.seq, self.manipulator.release)
+        elif isinstance(a, A.Withdraw):
+            withdraw = getattr(self.perception, "withdraw", None)
+            if withdraw is not None:
+                withdraw(a.target, a.why)
         elif isinstance(a, A.StopAll):
             self.stop_all()
         elif isinstance(a, A.Say):

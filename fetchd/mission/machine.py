@@ -355,8 +355,10 @@ def _delivery_failed(s: MissionState, inp: I.ManipResult, now: float, out: list)
                       estop=cause is MC.ESTOP)
     if cause in BIN_AGAIN and s.stage is Stage.PLACING and _dest(s).kind == "tag":
         # the bin's tag did not come back into view, or the bin is out of reach from here: as for a
-        # drop refused at the start, go back to the bin (while re-approaches remain)
-        return _reapproach_bin(s, inp.reason, now, out)
+        # drop refused at the start, go back to the bin (while re-approaches remain); a tag not in
+        # view where its estimate says, looked for with the head and with the base turned, says the
+        # estimate is wrong (the map moved since it was seen): search for the bin afresh
+        return _reapproach_bin(s, inp.reason, now, out, withdraw=cause is MC.NOT_FOUND)
     mc = {MC.STILL_HELD: MissionCause.STILL_HELD, MC.TIMEOUT: MissionCause.TIMEOUT,
           MC.ERROR: MissionCause.ERROR}.get(cause, MissionCause.DELIVERY_FAILED)
     step_name = {Stage.PLACING: "place", Stage.POSING: "hand-over pose", Stage.RELEASING: "release"}.get(
@@ -366,13 +368,20 @@ def _delivery_failed(s: MissionState, inp: I.ManipResult, now: float, out: list)
                  say=f"I could not deliver {_what(s)}.")
 
 
-def _reapproach_bin(s: MissionState, reason: str | None, now: float, out: list) -> MissionState:
-    """Back to RETURN for another approach to the bin, while ``max_researches`` allows; else fail."""
+def _reapproach_bin(s: MissionState, reason: str | None, now: float, out: list,
+                    withdraw: bool = False) -> MissionState:
+    """Back to RETURN for another approach to the bin, while ``max_researches`` allows; else fail.
+    ``withdraw``: the bin was not where its estimate says; forget the estimate and the sighting,
+    so the approach searches for the tag rather than driving back to the same spot (random
+    world 11: three approaches to a bin 2.5 m off by truth, each ending "not in view")."""
     why = reason or "the drop was refused"
     if s.researches >= s.config.max_researches:
         return _fail(s, MissionCause.DELIVERY_FAILED, f"the drop into the bin failed: {why}", now, out,
                      say=f"I could not deliver {_what(s)}.")
     s = dataclasses.replace(s, researches=s.researches + 1, timer_started=now)
+    if withdraw:
+        out.append(A.Withdraw(str(_dest(s).target), f"not in view where it was placed: {why}"))
+        s = dataclasses.replace(s, dest_sighting=None)
     _recovery(s, "reapproach", s.researches, now, f"the drop did not go ahead: {why}", out)
     out.append(A.Say("I need a better look at the bin; going back to it."))
     s = _enter(s, Phase.RETURN, now, out, f"re-approaching the bin: {why}")

@@ -48,7 +48,10 @@ FIELDS: dict[str, Field] = {
     # -- delivery
     "home_delivery": Field("floor", one_of("floor", "handover"), "delivery home: lower the object onto the "
                            "floor in front of the robot, or hold it out and release it like to a person"),
-    "floor_place_forward": Field(0.30, number(0.1, 1.0), "a floor delivery puts the object this far ahead "
+    # 0.36, not 0.30: a banana put down at 0.30 m was twice judged resting 0.11 m up, on the body's top
+    # (random worlds 10 and 13); from 0.36 m even one lying lengthwise (0.1 m half-length) clears the
+    # body's 0.175 m radius
+    "floor_place_forward": Field(0.36, number(0.1, 1.0), "a floor delivery puts the object this far ahead "
                                  "of the base origin (base frame x, m) on the floor"),
     "handover_release_timeout": Field(20.0, number(1.0, 600.0), "seconds the arm holds the object out "
                                       "before it lets go, unless `release` or a pull comes first"),

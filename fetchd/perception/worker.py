@@ -72,6 +72,8 @@ class PerceptionWorker:
         self.latest_detections: tuple = ()
         self._confirmed: dict = {}
         self._confirmed_list: list[dict] = []
+        #: targets withdrawn by a consumer (:meth:`withdraw`) whose tracks this thread has yet to drop
+        self._withdrawn: set[str] = set()
         self.frames = 0
         self.detections_run = 0
         self.misses = 0
@@ -187,6 +189,10 @@ class PerceptionWorker:
         since a bin's tag half hidden by the carried object is still there.
         """
         # the tracker is touched only on this thread; other threads read the snapshot below
+        with self._lock:
+            withdrawn, self._withdrawn = self._withdrawn, set()
+        for key in withdrawn:
+            self.tracker.reset(key)
         targets = self.tracker.observe(frame, detections, self.poses, looks_for=looks_for)
         for gone in self.tracker.refuted:
             self.refutations += 1
@@ -195,15 +201,40 @@ class PerceptionWorker:
                      *gone.position, self.tracker.refute_misses)
             self.events.publish("detection", **{"class": gone.class_name}, refuted=True,
                                 world=list(gone.position), stamp=frame.stamp)
-        confirmed = {}
-        for t in self.tracker.targets(confirmed_only=True):
-            best = confirmed.get(t.class_name)
-            if best is None or (t.n_observations, t.confidence) > (best.n_observations, best.confidence):
-                confirmed[t.class_name] = t
         with self._lock:
+            # a withdrawal that came in while this frame was tracked drops its tracks next frame;
+            # until then the snapshot leaves them out
+            kept = [t for t in self.tracker.targets(confirmed_only=True) if t.class_name not in self._withdrawn]
+            confirmed = {}
+            for t in kept:
+                best = confirmed.get(t.class_name)
+                if best is None or (t.n_observations, t.confidence) > (best.n_observations, best.confidence):
+                    confirmed[t.class_name] = t
             self._confirmed = confirmed
-            self._confirmed_list = [t.to_dict() for t in self.tracker.targets(confirmed_only=True)]
+            self._confirmed_list = [t.to_dict() for t in kept]
         return targets
+
+    def withdraw(self, key: str, why: str) -> bool:
+        """Forget every estimate of target ``key`` (its text: ``banana``, ``tag:0``) on a consumer's
+        evidence that it is wrong, so the next search for it starts from what the camera sees;
+        returns whether a confirmed one was held. Any thread: ``best`` stops answering at once,
+        and the tracks go before the next frame is tracked.
+
+        Why a consumer's word: a bin's estimate is the tag's sighting placed on the map, and when
+        the map has moved since (a localisation error) the robot stands where the map says the
+        bin is and sees no tag, looks round, turns the base, and goes back to the same wrong spot
+        (random world 11: three approaches ended 2.5 m from the bin by truth). Only the consumer
+        knows it stood there and looked; tags are never refuted by a frame alone, since one half
+        hidden by the carried object is still there."""
+        with self._lock:
+            had = self._confirmed.pop(key, None) is not None
+            self._confirmed_list = [d for d in self._confirmed_list if d.get("class") != key]
+            self._withdrawn.add(key)
+            self._facings.forget(key)
+        log.info("perception: %s estimates withdrawn: %s", key, why)
+        self.events.publish("detection", **{"class": key}, refuted=True, withdrawn=why,
+                            stamp=self.clock.now())
+        return had
 
     def _detect_tags(self, frame: RGBDFrame) -> list[Detection]:
         """Tags in the frame as detections of their :class:`Target` (box: the corners' bounding box)."""

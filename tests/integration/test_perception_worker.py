@@ -130,3 +130,35 @@ def test_worker_publishes_tag_and_face_detections():
     assert status["tags"]["detections"] >= 1
     assert status["faces"]["known"] == ["astronaut", "grace_hopper"]
     drivers.close()
+
+
+def test_a_withdrawn_estimate_is_gone_at_once_and_comes_back_only_from_new_sightings():
+    """The mission stood where a bin's estimate is and saw no tag: it withdraws the estimate.
+    ``best`` and ``facing`` stop answering at once; the old sightings are forgotten, so the
+    estimate returns only when the tag is confirmed again from new frames."""
+    cfg = config_mod.load(overrides={"fake": {"camera_width": 64, "camera_height": 48}})
+    clock = ManualClock()
+    drivers = DriverSet(cfg, clock)
+    drivers.open()
+    events = EventBus()
+    got = []
+    events.subscribe(got.append)
+    tags = _StubTags()
+    worker = PerceptionWorker(cfg, drivers["camera"], None, Pose2D(1.0, 0.0, 0.0), events, clock, tags=tags)
+    for _ in range(3):
+        worker.step()
+        clock.advance(0.2)
+    assert worker.best("tag:2") is not None and worker.facing("tag:2") is not None
+    assert worker.withdraw("tag:2", "not in view where it was placed") is True
+    assert worker.best("tag:2") is None and worker.facing("tag:2") is None
+    assert not [t for t in worker.status()["targets"] if t["class"] == "tag:2"]
+    gone = [e for e in got if e.get("withdrawn")]
+    assert gone and gone[-1]["class"] == "tag:2" and gone[-1]["refuted"] is True
+    worker.step()                           # one new sighting: not confirmed on its own
+    clock.advance(0.2)
+    assert worker.best("tag:2") is None
+    worker.step()                           # a second within the window confirms it again
+    best = worker.best("tag:2")
+    assert best is not None and best.n_observations == 2
+    assert worker.withdraw("tag:9", "never seen") is False
+    drivers.close()
