@@ -297,10 +297,40 @@ def _refine(field: LikelihoodField, pts: np.ndarray, start: Pose2D, mc: MatchCon
     which cost more than the solve here (measured 2.5x the time for the same pose). The search's
     pose is kept when the refinement ends worse or strays past a few cells (it then slid into
     another minimum than the one the search found).
+
+    A solve that strays is first tried again held to ``start`` along the directions the scan
+    leaves free there (:func:`_weak_spring`): along a lone wall the points fix nothing and the
+    solve slides, and keeping the search's pose then kept the search's heading too, which the
+    likelihood score biases. The second keyframe of the first spin in random world 14 (knobs
+    off, exact odometry, one wall in view) came out 2.0 degrees short of the turn so: the wall's
+    stretch new to the second view scores better pulled towards the end of the first view's.
+    Held along the wall, the refinement fixes the heading (to 0.03 degrees there). Replayed on the
+    drives of random worlds 1-10 (``bench/localisation_sim.py``), the start-aligned ATE with exact
+    odometry went from 0.090 to 0.040 m, no world worse (the localiser had made exact odometry,
+    0.003 m, 30 times worse); with the drift knobs on, from 0.086 to 0.097 m (two worlds worse,
+    two better, six the same).
     """
     x0 = np.array([start.x, start.y, start.theta])
-    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
     pairs = _pairs(field)
+    x = _solve(field, pts, x0, mc, pairs)
+    strayed = math.hypot(x[0] - x0[0], x[1] - x0[1]) > 3 * field.resolution
+    if strayed:
+        spring = _weak_spring(field, pts, x0, mc, pairs)
+        if len(spring):
+            x = _solve(field, pts, x0, mc, pairs, spring)
+            strayed = math.hypot(x[0] - x0[0], x[1] - x0[1]) > 3 * field.resolution
+    refined = Pose2D(float(x[0]), float(x[1]), wrap_angle(float(x[2])))
+    if strayed or field.score(transform_points(refined, pts)) < field.score(transform_points(start, pts)) - 0.02:
+        return start
+    return refined
+
+
+def _solve(field: LikelihoodField, pts: np.ndarray, x0: np.ndarray, mc: MatchConfig, pairs: np.ndarray,
+           spring: np.ndarray | None = None) -> np.ndarray:
+    """The reweighted Levenberg-Marquardt solve of :func:`_refine` from ``x0``; ``spring`` (k, 3) rows
+    add residuals ``spring @ (x - x0)`` that hold it there along those directions."""
+    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+    spring = np.zeros((0, 3)) if spring is None else spring
 
     def both(x: np.ndarray):
         key = x.tobytes()
@@ -309,18 +339,20 @@ def _refine(field: LikelihoodField, pts: np.ndarray, start: Pose2D, mc: MatchCon
             cache[key] = _residuals(field, pts, x, pairs)[:2]
         return cache[key]
 
+    def weighted(v: np.ndarray, sw: np.ndarray) -> np.ndarray:
+        return np.concatenate((both(v)[0] * sw, spring @ (v - x0)))
+
+    def jacobian(v: np.ndarray, sw: np.ndarray) -> np.ndarray:
+        return np.vstack((both(v)[1] * sw[:, None], spring))
+
     scale = mc.inlier_distance / 2
     x = x0
     for _ in range(REWEIGHTS):
         sw = 1.0 / np.sqrt(1.0 + (both(x)[0] / scale) ** 2)
         # full_output: a solve stopped by maxfev is expected (a handful of steps is enough), not a warning
-        x = leastsq(lambda v: both(v)[0] * sw, x, Dfun=lambda v: both(v)[1] * sw[:, None], full_output=True,
-                    maxfev=MAX_EVALUATIONS, xtol=1e-4, ftol=1e-3, gtol=1e-8)[0]
-    strayed = math.hypot(x[0] - x0[0], x[1] - x0[1]) > 3 * field.resolution
-    refined = Pose2D(float(x[0]), float(x[1]), wrap_angle(float(x[2])))
-    if strayed or field.score(transform_points(refined, pts)) < field.score(transform_points(start, pts)) - 0.02:
-        return start
-    return refined
+        x = leastsq(weighted, x, args=(sw,), Dfun=jacobian, full_output=True, maxfev=MAX_EVALUATIONS,
+                    xtol=1e-4, ftol=1e-3, gtol=1e-8)[0]
+    return x
 
 
 #: weighted solves of the refinement (the Cauchy weights are refreshed before each)
@@ -331,17 +363,12 @@ UNCONSTRAINED_VARIANCE = 1.0
 MAX_EVALUATIONS = 6
 
 
-def _information(field: LikelihoodField, pts: np.ndarray, pose: Pose2D, mc: MatchConfig):
-    """Covariance (3, 3) of ``pose``, the weakest normalised information eigenvalue, and its direction.
-
-    The information is ``Σ wᵢ JᵢᵀJᵢ`` with the Cauchy weights of the refinement, over the
-    point-to-line rows and the point-to-point rows of points whose map point is not on a line (the
-    small along-a-line rows only steady the refinement: counting them would invent information along
-    a wall); the residual variance scales its inverse. Normalised: divided by the inliers' weight (the normal rows'),
-    heading scaled by the points' RMS range, so the figure reads "fraction of a point's worth of
-    constraint" (0.5 each way for a clean corner, ~0 along a lone wall).
-    """
-    res, jac, planar = _residuals(field, pts, np.array([pose.x, pose.y, pose.theta]))
+def _normalised_information(field: LikelihoodField, pts: np.ndarray, x: np.ndarray, mc: MatchConfig,
+                            pairs: np.ndarray | None = None):
+    """The information at ``x`` in the normalised frame (see :func:`_information`): its eigenvalues
+    and eigenvectors (ascending), the normalising matrix, the inliers' weight and the residual
+    variance."""
+    res, jac, planar = _residuals(field, pts, x, pairs)
     scale = mc.inlier_distance / 2
     w = 1.0 / (1.0 + (res / scale) ** 2)
     w[len(pts):] *= ~planar
@@ -355,6 +382,37 @@ def _information(field: LikelihoodField, pts: np.ndarray, pose: Pose2D, mc: Matc
     norm = np.diag([1.0, 1.0, 1.0 / reach])
     weight = max(weight, 1e-9)
     vals, vecs = np.linalg.eigh(norm @ info @ norm / weight)
+    return vals, vecs, norm, weight, variance
+
+
+def _weak_spring(field: LikelihoodField, pts: np.ndarray, x0: np.ndarray, mc: MatchConfig,
+                 pairs: np.ndarray) -> np.ndarray:
+    """Rows (k, 3) that tie the refinement's position to ``x0`` along the directions its points leave
+    unconstrained there (normalised information below ``min_constraint``; their translation part
+    only, the heading stays free for what the points say), each as stiff as ``min_constraint``
+    worth of points; none where the scan constrains every direction."""
+    vals, vecs, _, weight, _ = _normalised_information(field, pts, x0, mc, pairs)
+    rows = []
+    for k in np.flatnonzero(vals < mc.min_constraint):
+        along = vecs[:2, k]
+        length = float(np.hypot(*along))
+        if length > 1e-6:
+            rows.append((along[0] / length, along[1] / length, 0.0))
+    return math.sqrt(mc.min_constraint * weight) * np.array(rows).reshape(-1, 3)
+
+
+def _information(field: LikelihoodField, pts: np.ndarray, pose: Pose2D, mc: MatchConfig):
+    """Covariance (3, 3) of ``pose``, the weakest normalised information eigenvalue, and its direction.
+
+    The information is ``Σ wᵢ JᵢᵀJᵢ`` with the Cauchy weights of the refinement, over the
+    point-to-line rows and the point-to-point rows of points whose map point is not on a line (the
+    small along-a-line rows only steady the refinement: counting them would invent information along
+    a wall); the residual variance scales its inverse. Normalised: divided by the inliers' weight (the normal rows'),
+    heading scaled by the points' RMS range, so the figure reads "fraction of a point's worth of
+    constraint" (0.5 each way for a clean corner, ~0 along a lone wall).
+    """
+    vals, vecs, norm, weight, variance = _normalised_information(
+        field, pts, np.array([pose.x, pose.y, pose.theta]), mc)
     # invert in the normalised frame, a direction below min_constraint counted as unconstrained
     spread = np.where(vals >= mc.min_constraint, variance / (weight * np.maximum(vals, 1e-12)),
                       UNCONSTRAINED_VARIANCE)

@@ -119,3 +119,29 @@ def test_match_config_comes_from_the_localisation_section():
     assert cfg.search_xy == 0.2 and cfg.search_theta == pytest.approx(math.radians(5.0))
     loop = MatchConfig.loop({"loop_search_xy": 1.5})
     assert loop.search_xy == 1.5 and loop.min_score == MatchConfig.loop({}).min_score
+
+
+@pytest.mark.parametrize("spring", [True, False])
+def test_a_spin_at_a_lone_wall_keeps_its_heading(spring, monkeypatch):
+    """Random world 14, knobs off, exact odometry: the second keyframe of the first spin in place
+    saw only a wall, a stretch of it new to the first view, and the match came out 2 degrees short
+    of the turn. The likelihood score rewards the new stretch pulled towards the end of the old
+    one; the refinement finds the heading but slides along the wall, past the cells it may move,
+    and the search's biased pose was kept. Tied to its start along the wall only (the direction
+    the points leave free), it keeps the heading the wall gives."""
+    import fetchd.localisation.matcher as matcher
+    if not spring:
+        monkeypatch.setattr(matcher, "_weak_spring", lambda *a: np.zeros((0, 3)))
+    wall = np.array([[1.55, -3.0, 1.10, 3.0]])                   # one wall, 1.5 m ahead, a little slanted
+    first, turned = Pose2D(0.0, 0.0, 0.0), Pose2D(0.0, 0.0, math.radians(21.0))
+    errors = []
+    for seed in range(1, 5):
+        rng = np.random.default_rng(seed)
+        f = LikelihoodField.from_points(transform_points(first, scan(wall, first, 60.0, 120, rng=rng)))
+        m = match_scan(f, scan(wall, turned, 60.0, 120, rng=rng), turned, CFG)   # exact odometry
+        assert m.partial and m.reason.startswith("degenerate"), m.reason
+        errors.append(abs(math.degrees(m.pose.theta - turned.theta)))
+    if spring:
+        assert max(errors) < 1.0, errors
+    else:
+        assert max(errors) > 2.0, f"the bias this test is about did not show: {errors}"
