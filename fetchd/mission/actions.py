@@ -40,12 +40,14 @@ class StartApproach:
     """Search for ``target`` (Target text: a class, ``person:NAME``, ``tag:ID``) and approach
     it in ``mode``. ``near`` is the last sighting (world x, y), or where the object was dropped:
     a mapped search that starts next to it looks round with the head down first (see
-    :meth:`~fetchd.navigation.navigator.Navigator.approach`)."""
+    :meth:`~fetchd.navigation.navigator.Navigator.approach`). ``avoid``: stand spots (world
+    x, y) the approach should not end at, where a grasp found the object out of reach."""
 
     seq: int
     target: str
     mode: str
     near: tuple[float, float] | None = None
+    avoid: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)

@@ -90,7 +90,7 @@ class Effects:
                 with self._lock:
                     self._search = search
             else:
-                self.navigator.approach(a.target, a.mode, near=a.near)
+                self.navigator.approach(a.target, a.mode, near=a.near, avoid=a.avoid)
             self._arm_nav((a.seq, a.target))
         elif isinstance(a, A.GoTo):
             self._arm_nav(None)
@@ -256,6 +256,6 @@ class Effects:
         with self._lock:
             self._manip = None
         try:
-            self.feed(I.ManipResult.from_event(seq, ev))
+            self.feed(I.ManipResult.from_event(seq, ev, self.position()))
         except ValueError as exc:
             self.feed(I.ManipResult(seq, "failed", "error", f"{ev.get('reason', '')} ({exc})"))

@@ -229,12 +229,14 @@ class ManipProgress:
 @dataclass(frozen=True)
 class ManipResult:
     """A manipulation job ended: ``held``, ``placed``, ``reached``, ``not_held`` or ``failed``
-    with a cause (:mod:`fetchd.manipulation.outcome`)."""
+    with a cause (:mod:`fetchd.manipulation.outcome`); ``where``: the robot's position then
+    (world x, y), if the runner knew it."""
 
     seq: int
     result: ManipResultKind
     cause: ManipCause | None = None
     reason: str = ""
+    where: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         _seq(self.seq)
@@ -248,8 +250,8 @@ class ManipResult:
             raise ValueError(f"a {self.result.value} result needs a cause")
 
     @classmethod
-    def from_event(cls, seq: int, ev: Mapping[str, Any]) -> "ManipResult":
-        return cls(seq, ev.get("result"), ev.get("cause"), str(ev.get("reason", "")))
+    def from_event(cls, seq: int, ev: Mapping[str, Any], where: tuple[float, float] | None = None) -> "ManipResult":
+        return cls(seq, ev.get("result"), ev.get("cause"), str(ev.get("reason", "")), where)
 
 
 @dataclass(frozen=True)

@@ -94,6 +94,8 @@ class MissionState:
     start_mode: str = "mapped"
     last_sighting: tuple[float, float] | None = None   #: the object's, world frame
     dest_sighting: tuple[float, float] | None = None   #: the person's or the bin's
+    #: where grasps found the object out of the arm's reach: the next search's approach ends elsewhere
+    avoid: tuple[tuple[float, float], ...] = ()
     researches: int = 0
     fallbacks: int = 0
     grasps: int = 0                              #: grasp jobs started
@@ -229,7 +231,7 @@ def _dest(s: MissionState) -> I.Destination:
 # -- effects of each phase ---------------------------------------------------------------------
 def _search(s: MissionState, out: list) -> MissionState:
     target = str(s.command.target)
-    return _effect(s, lambda q: A.StartApproach(q, target, s.nav_mode, s.last_sighting), "nav", out)
+    return _effect(s, lambda q: A.StartApproach(q, target, s.nav_mode, s.last_sighting, s.avoid), "nav", out)
 
 
 def _grasp(s: MissionState, out: list) -> MissionState:
@@ -327,6 +329,10 @@ def _grasp_failed(s: MissionState, inp: I.ManipResult, now: float, out: list) ->
     if cause in MANIP_RESEARCH:
         if s.researches < s.config.max_researches:
             s = dataclasses.replace(s, researches=s.researches + 1)
+            if cause is MC.OUT_OF_REACH and inp.where is not None:
+                # out of the arm's reach from where the approach stood (the object deep on its
+                # table from this side): the next approach stands elsewhere while it can
+                s = dataclasses.replace(s, avoid=(*s.avoid, inp.where))
             _recovery(s, "research", s.researches, now, f"grasp {cause.value}: {inp.reason}", out)
             out.append(A.Say(f"I did not get {what}; looking again."))
             s = _enter(s, Phase.SEARCH, now, out, f"grasp {cause.value}")
@@ -513,7 +519,8 @@ def _dropped(s: MissionState, reason: str, where: tuple[float, float] | None, no
     searched for and picked up again while ``max_researches`` allows; else the mission fails
     ``dropped``. Why not fail at once: in the simulator's random worlds 2, 6 and 8 a fetch to a
     bin or a person ended so, with the object on the floor a few metres from the robot."""
-    s = dataclasses.replace(s, holding=False, last_sighting=where or s.last_sighting)
+    # (the object lies somewhere new: where grasps found it out of reach no longer says anything)
+    s = dataclasses.replace(s, holding=False, last_sighting=where or s.last_sighting, avoid=())
     if s.researches >= s.config.max_researches:
         return _fail(s, MissionCause.DROPPED, f"I dropped {_what(s)} on the way: {reason}", now, out,
                      say=f"I dropped {_what(s)} on the way.")

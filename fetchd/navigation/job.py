@@ -18,6 +18,7 @@ class Job:
     mode: str                                  # mapped | vision
     goal: tuple[float, float] | None = None
     target: Target | None = None               # what an approach looks for
+    avoid: tuple[tuple[float, float], ...] = ()  # stand spots an approach should not end at
     phase: str = "scan"
     paused: bool = False
     started: float = 0.0

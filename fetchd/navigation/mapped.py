@@ -67,6 +67,8 @@ CLOSING_REACH = 0.18
 APPROACH_TIGHT_SLACK, APPROACH_REACH_SLACK = 0.1, 0.35
 #: an approach to a tag from its front ends within this (m) of the point a standoff out along its normal
 FRONT_REACH = 0.15
+#: an approach told to avoid stand spots ends at least this far (m) from each while it can
+AVOID_RADIUS = 0.35
 #: reactive stops a goto or home takes (each one replans) before it fails as blocked
 MAX_TRAVEL_STOPS = 8
 #: an approach that takes more than MAX_TRAVEL_STOPS reactive stops without getting this much
@@ -422,7 +424,7 @@ class MappedBehaviours:
             cmd = approach.update(now, pose, _at_estimate(now, confirmed))
         if cmd.kind == "plan":
             route = self._approach_route((pose.x, pose.y), cmd.goal, kind_of(job.target, self.cfg).standoff,
-                                         self._facing(job.target))
+                                         self._facing(job.target), job.avoid)
             if not route.ok:
                 # no path yet: keep exploring, preferring frontiers near the sighting
                 approach.request_replan()
@@ -469,7 +471,29 @@ class MappedBehaviours:
             return None
         return facing(str(target))
 
-    def _approach_route(self, start, goal, standoff: float, facing: float | None = None):
+    def _approach_route(self, start, goal, standoff: float, facing: float | None = None, avoid=()):
+        """:meth:`_approach_routes` ending away from the ``avoid`` stand spots (within AVOID_RADIUS
+        of one: a grasp from there said the target was out of the arm's reach) while one does,
+        else ending anywhere: a target that stands deep on its table from one side stands near
+        its edge on another (random worlds 8 and 17 failed three grasps from the far side)."""
+        if avoid:
+            route = self._approach_routes(start, goal, standoff, facing, self._spots_mask(avoid))
+            if route.ok:
+                return route
+        return self._approach_routes(start, goal, standoff, facing)
+
+    def _spots_mask(self, spots) -> np.ndarray:
+        """Cells within AVOID_RADIUS of any of ``spots`` (world x, y)."""
+        grid = self.grid
+        mask = np.zeros(grid.log_odds.shape, dtype=np.uint8)
+        radius = max(1, int(round(AVOID_RADIUS / grid.resolution)))
+        for x, y in spots:
+            r, c = grid.world_to_cell(x, y)
+            cv2.circle(mask, (int(c), int(r)), radius, 1, -1)
+        return mask.astype(bool)
+
+    def _approach_routes(self, start, goal, standoff: float, facing: float | None = None,
+                         goal_blocked: np.ndarray | None = None):
         """The path of an approach. A target with a ``facing`` (a tag: the map heading of its
         outward normal) is approached from the front first: a path ending within FRONT_REACH of
         the point ``standoff`` out along the normal, from where the tag stays in view for the
@@ -483,18 +507,20 @@ class MappedBehaviours:
         planner's goal is the free cell nearest the target within the reach, so the first plan is
         the old one whenever that cell is near enough."""
         blocked = ~traversable(self.grid)          # the inflation once, for both plans on mapped floor
+        ends = goal_blocked
         if facing is not None:
             front = (goal[0] + standoff * math.cos(facing), goal[1] + standoff * math.sin(facing))
-            route = plan_route(self.grid, start, front, reach=FRONT_REACH, blocked=blocked)
+            route = plan_route(self.grid, start, front, reach=FRONT_REACH, blocked=blocked, goal_blocked=ends)
             if route.ok:
                 return route
-        route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK, blocked=blocked)
+        tight, loose = standoff + APPROACH_TIGHT_SLACK, standoff + APPROACH_REACH_SLACK
+        route = plan_route(self.grid, start, goal, reach=tight, blocked=blocked, goal_blocked=ends)
         if not route.ok:      # the target's side not mapped yet: across unknown floor at a cost
-            route = plan_crossing(self.grid, start, goal, reach=standoff + APPROACH_TIGHT_SLACK)
+            route = plan_crossing(self.grid, start, goal, reach=tight, goal_blocked=ends)
         if not route.ok:
-            route = plan_route(self.grid, start, goal, reach=standoff + APPROACH_REACH_SLACK, blocked=blocked)
+            route = plan_route(self.grid, start, goal, reach=loose, blocked=blocked, goal_blocked=ends)
         if not route.ok:
-            route = plan_squeeze(self.grid, start, goal, reach=standoff + APPROACH_REACH_SLACK)
+            route = plan_squeeze(self.grid, start, goal, reach=loose, goal_blocked=ends)
         return route
 
     def _detouring(self, pose: Pose2D, target, frame: RGBDFrame) -> bool:

@@ -151,12 +151,14 @@ class Navigator(MappedBehaviours):
                                   (float(towards[0]), float(towards[1])))
 
     def approach(self, target: Target | str, mode: str | None = None,
-                 near: tuple[float, float] | None = None) -> dict:
+                 near: tuple[float, float] | None = None, avoid=()) -> dict:
         """Search for ``target`` and approach it in ``mode``. ``near`` (map x, y): where the
         target is believed to lie. A mapped approach starting within NEAR_RANGE of it looks
         round with the head down first (a ``near_scan``): an object the hand dropped, or one a
         failed grasp knocked, lies closer than the search tilt's view of the floor begins
-        (about 0.6 m out, with the camera 0.55 m up)."""
+        (about 0.6 m out, with the camera 0.55 m up). ``avoid`` (map points): stand spots a
+        mapped approach should not end at while another will do (a grasp from there found the
+        target out of the arm's reach)."""
         mode = mode or self.cfg.mode
         if mode not in ("mapped", "vision"):
             raise NavigationError(f"navigation mode {mode!r}: must be 'mapped' or 'vision'")
@@ -171,10 +173,19 @@ class Navigator(MappedBehaviours):
                 raise NavigationError(f"near {near!r}: expected a map point (x, y) in metres") from None
             if not all(math.isfinite(v) for v in near):
                 raise NavigationError(f"near {near!r}: expected finite metres")
+        spots = []
+        for spot in avoid or ():
+            try:
+                x, y = (float(spot[0]), float(spot[1]))
+            except (TypeError, ValueError, IndexError):
+                raise NavigationError(f"avoid {spot!r}: expected map points (x, y) in metres") from None
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise NavigationError(f"avoid {spot!r}: expected finite metres")
+            spots.append((x, y))
         with self._lock:
             pose = self.robot.pose
             close = near is not None and math.hypot(near[0] - pose.x, near[1] - pose.y) <= NEAR_RANGE
-            self._begin(Job("approach", mode, target=target,
+            self._begin(Job("approach", mode, target=target, avoid=tuple(spots),
                             phase="near_scan" if close and mode == "mapped" else "scan"))
             self._approach = Approach(self._aim_config(target))
             self._vision = (VisionNavigator(self._aim_config(target), search_tilt=kind_of(target, self.cfg).tilt)

@@ -45,7 +45,7 @@ class WorldPlan:
 def plan_path(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float, float], cfg: Mapping, *,
               blocked: np.ndarray | None = None, goal_radius: float = 0.0,
               certain_only: bool = False, weights: np.ndarray | None = None,
-              simplify_blocked: np.ndarray | None = None) -> WorldPlan:
+              simplify_blocked: np.ndarray | None = None, goal_blocked: np.ndarray | None = None) -> WorldPlan:
     """Plan from world ``start`` to world ``goal``.
 
     ``goal_radius`` (m) lets the goal move to the nearest free cell within that
@@ -54,6 +54,7 @@ def plan_path(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float
     prices each cell's step (:func:`~.astar.plan`). ``simplify_blocked`` (default ``blocked``) is
     what a shortcut between waypoints may not cross; the path's own cells always may be crossed,
     so a path that must pass costly cells keeps to them rather than cut a corner through them.
+    ``goal_blocked`` marks cells the path may cross but not end in (a stand spot already tried).
     """
     cfg = section(cfg)
     res = grid.resolution
@@ -64,7 +65,8 @@ def plan_path(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float
     if s_cell is None:
         return WorldPlan("invalid", reason=f"the robot at ({start[0]:.2f}, {start[1]:.2f}) is boxed in by "
                                            f"obstacles or outside the map")
-    g_cell = astar.nearest_free(blocked, grid.world_to_cell(*goal), max(goal_radius / res, 0.0))
+    ends = blocked if goal_blocked is None else blocked | goal_blocked
+    g_cell = astar.nearest_free(ends, grid.world_to_cell(*goal), max(goal_radius / res, 0.0))
     if g_cell is None:
         return WorldPlan("invalid", reason=f"goal ({goal[0]:.2f}, {goal[1]:.2f}) is inside an obstacle "
                                            f"(inflated by {cfg.robot_radius} m) or outside the map")

@@ -63,7 +63,7 @@ def clear_of_obstacles(grid: OccupancyGrid) -> np.ndarray:
 
 def plan_route(grid: OccupancyGrid, start: tuple[float, float],
                goal: tuple[float, float], *, reach: float = 0.0,
-               blocked: np.ndarray | None = None) -> WorldPlan:
+               blocked: np.ndarray | None = None, goal_blocked: np.ndarray | None = None) -> WorldPlan:
     """Plan through known free space from world ``start`` to ``goal`` (or within ``reach`` of it).
 
     ``blocked`` (``~traversable(grid)``) may be passed in when planning to several
@@ -78,10 +78,10 @@ def plan_route(grid: OccupancyGrid, start: tuple[float, float],
     clear = clear_of_obstacles(grid)
     trail_only = ~blocked & ~clear
     if not trail_only.any():
-        return plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach)
+        return plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach, goal_blocked=goal_blocked)
     weights = np.where(trail_only, TRAIL_COST, 1.0)
     return plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach, weights=weights,
-                     simplify_blocked=~clear)
+                     simplify_blocked=~clear, goal_blocked=goal_blocked)
 
 
 def crossing_costs(grid: OccupancyGrid) -> tuple[np.ndarray, np.ndarray]:
@@ -96,10 +96,11 @@ def crossing_costs(grid: OccupancyGrid) -> tuple[np.ndarray, np.ndarray]:
 
 
 def plan_crossing(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float, float], *,
-                  reach: float = 0.0) -> WorldPlan:
+                  reach: float = 0.0, goal_blocked: np.ndarray | None = None) -> WorldPlan:
     """Like :func:`plan_route`, but through unknown and uncertain cells at a cost (see above)."""
     blocked, weights = crossing_costs(grid)
-    plan = plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach, weights=weights)
+    plan = plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach, weights=weights,
+                     goal_blocked=goal_blocked)
     if plan.ok:
         return dataclasses.replace(plan, reason="crossing unknown space at a cost")
     return plan

@@ -66,7 +66,8 @@ def squeeze_costs(grid: OccupancyGrid, normal: np.ndarray) -> tuple[np.ndarray, 
 
 
 def plan_squeeze(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float, float], *,
-                 reach: float = 0.0, normal: np.ndarray | None = None) -> WorldPlan:
+                 reach: float = 0.0, normal: np.ndarray | None = None,
+                 goal_blocked: np.ndarray | None = None) -> WorldPlan:
     """Plan from ``start`` to ``goal`` (or within ``reach`` of it) through gaps the full margin
     shuts but the reactive corridor fits (see the module docstring). ``normal`` is
     :func:`~.route.traversable` of the grid, when the caller already has it."""
@@ -75,7 +76,7 @@ def plan_squeeze(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[fl
         normal = traversable(grid)
     blocked, weights = squeeze_costs(grid, normal)
     plan = plan_path(grid, start, goal, grid.cfg, blocked=blocked, goal_radius=reach, weights=weights,
-                     simplify_blocked=~normal)
+                     simplify_blocked=~normal, goal_blocked=goal_blocked)
     if plan.ok:
         return dataclasses.replace(plan, reason="squeezing through a gap narrower than the planner's margin")
     return plan

@@ -284,6 +284,25 @@ def test_a_trip_home_that_fails_is_not_retried_in_vision_mode():
 
 
 # -- recovery: grasping ----------------------------------------------------------------------
+def test_a_grasp_out_of_reach_searches_again_to_stand_somewhere_else():
+    """Random worlds 8 and 17: a banana deep on its table from the side the approach came to;
+    three grasps from there ended out of reach. Each such failure's stand spot goes with the
+    next search's approach, which ends away from them while it can; other failures add none."""
+    run = Run({"max_researches": 3})
+    run.accept()
+    run.feed(I.NavResult(run.seq, True, None, "reached", estimate=(5.0, -1.0)))
+    run.feed(I.ManipResult(run.seq, "failed", "out_of_reach", "needs the arm stretched 0.525 m",
+                           where=(4.5, -1.0)))
+    again = run.one(A.StartApproach)
+    assert run.state.phase is Phase.SEARCH and again.avoid == ((4.5, -1.0),) and again.near == (5.0, -1.0)
+    run.feed(I.NavResult(run.seq, True, None, "reached"))
+    run.feed(I.ManipResult(run.seq, "failed", "out_of_reach", "still too far", where=(5.0, -0.5)))
+    assert run.one(A.StartApproach).avoid == ((4.5, -1.0), (5.0, -0.5))
+    run.feed(I.NavResult(run.seq, True, None, "reached"))
+    run.feed(I.ManipResult(run.seq, "not_held", "not_held", "empty", where=(5.5, -1.0)))
+    assert run.one(A.StartApproach).avoid == ((4.5, -1.0), (5.0, -0.5)), "a miss says nothing of reach"
+
+
 def test_not_held_after_the_retries_searches_again_from_the_last_sighting_a_bounded_number_of_times():
     run = Run({"max_researches": 1})
     run.accept()

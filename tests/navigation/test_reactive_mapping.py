@@ -86,3 +86,42 @@ def test_an_approach_that_keeps_stopping_without_getting_nearer_fails_unreachabl
         nearer = Pose2D(k * (APPROACH_STOP_PROGRESS + 0.01), 0.0, 0.0)
         assert not nav._approach_stopped(job, nearer, (100.0, 0.0)), k
     assert not nav._approach_stopped(job, still, None), "no goal: nothing to count against"
+
+
+def test_an_approach_told_to_avoid_a_stand_spot_ends_on_another_side_of_the_table(tmp_path):
+    """A grasp from where an approach stood found the banana out of reach (random worlds 8 and 17,
+    from the table's far side): the next approach, given that stand spot, ends at least
+    AVOID_RADIUS from it, at another side of the table; with every side avoided it still ends
+    somewhere (the old way)."""
+    from fetchd.navigation.mapped import AVOID_RADIUS
+    nav, _, _ = stub_navigator(tmp_path, grid_size=160)
+    g = nav.grid
+    g.log_odds[:] = -3.0
+    r0, c0 = g.world_to_cell(-0.3, -0.25)
+    r1, c1 = g.world_to_cell(0.3, 0.25)
+    g.log_odds[r0:r1 + 1, c0:c1 + 1] = 3.0            # a 0.6 x 0.5 m table at the origin
+    g.certain[r0:r1 + 1, c0:c1 + 1] = True
+    banana, start = (0.0, 0.15), (0.0, -1.5)          # near the table's +y edge; the robot to its -y
+    standoff = nav.cfg.standoff
+    first = nav._approach_route(start, banana, standoff)
+    assert first.ok
+    end = first.waypoints[-1]
+    assert end[1] > 0.25, f"without a hint it stands on the side nearest the banana: {end}"
+    again = nav._approach_route(start, banana, standoff, None, (end,))
+    assert again.ok
+    other = again.waypoints[-1]
+    assert math.hypot(other[0] - end[0], other[1] - end[1]) >= AVOID_RADIUS - 0.05, other
+    everywhere = tuple((banana[0] + 0.7 * math.cos(a), banana[1] + 0.7 * math.sin(a))
+                       for a in np.linspace(0.0, 2 * math.pi, 12, endpoint=False))
+    assert nav._approach_route(start, banana, standoff, None, everywhere + (end, other)).ok
+
+
+@pytest.mark.parametrize("avoid", [[("a", 1.0)], [(math.nan, 0.0)], [(1.0,)], [None]])
+def test_approach_refuses_bad_avoid_spots_before_anything_moves(tmp_path, avoid):
+    from fetchd.navigation.navigator import NavigationError
+    nav, robot, _ = stub_navigator(tmp_path, grid_size=100)
+    with pytest.raises(NavigationError, match="avoid"):
+        nav.approach("banana", "mapped", avoid=avoid)
+    assert nav._job is None, "refused: no job began"
+    job = nav.approach("banana", "mapped", avoid=[(1.0, 2.0)])
+    assert nav._job.avoid == ((1.0, 2.0),) and job["job"]["job"] == "approach"
