@@ -30,6 +30,7 @@ class Job:
     reactive_stops: int = 0
     approach_stops: int = 0                    # an approach's reactive stops since it last got nearer
     stops_best: float | None = None            # its distance to the target when that count began
+    stops_since: float = 0.0                   # and when
     backouts: int = 0                          # times a goto/home backed out of the inflated margin
     restarts: int = 0
     creep_best: float | None = None

@@ -71,9 +71,10 @@ FRONT_REACH = 0.15
 AVOID_RADIUS = 0.35
 #: reactive stops a goto or home takes (each one replans) before it fails as blocked
 MAX_TRAVEL_STOPS = 8
-#: an approach that takes more than MAX_TRAVEL_STOPS reactive stops without getting this much
-#: (m) nearer its target fails unreachable (the mission then tries vision mode)
+#: an approach that takes more than MAX_TRAVEL_STOPS reactive stops, over at least this long (s),
+#: without getting this much (m) nearer its target fails unreachable (the mission then tries vision mode)
 APPROACH_STOP_PROGRESS = 0.3
+APPROACH_STOP_TIME = 30.0
 #: reactive stops on a trip home after which it takes the trail, even where the map has a path:
 #: the map's way keeps running into something the grid does not hold (nearer the camera than
 #: navigation.ray_min, or below the depth band), and the trail is floor the robot drove
@@ -443,26 +444,29 @@ class MappedBehaviours:
             if fcmd.kind == "reached":
                 return self._creep(job, pose, approach.goal, travel_room(frame, self.cfg, box), now)
             # a reactive stop, or no path in hand: plan again from the latest estimate
-            if fcmd.kind == "replan" and self._approach_stopped(job, pose, approach.goal):
-                return failed(Cause.UNREACHABLE, f"{job.approach_stops} reactive stops on the way to the "
-                                                 f"{job.target} without getting {APPROACH_STOP_PROGRESS:g} m nearer")
+            if fcmd.kind == "replan" and self._approach_stopped(job, pose, approach.goal, now):
+                return failed(Cause.UNREACHABLE, f"{job.approach_stops} reactive stops in "
+                                                 f"{now - job.stops_since:.0f} s on the way to the {job.target} "
+                                                 f"without getting {APPROACH_STOP_PROGRESS:g} m nearer")
             approach.request_replan()
             return stop("stop", fcmd.reason)
         return cmd
 
     @staticmethod
-    def _approach_stopped(job: Job, pose: Pose2D, goal) -> bool:
-        """Count a reactive stop of an approach; True once MAX_TRAVEL_STOPS of them came without
-        the robot getting APPROACH_STOP_PROGRESS nearer the target: whatever stops it is not
-        something a replan gets round (it planned, drove and stopped every 0.3 s for the last
-        500 s of a job in random world 13, knobs on, 1.56 m from the banana)."""
+    def _approach_stopped(job: Job, pose: Pose2D, goal, now: float) -> bool:
+        """Count a reactive stop of an approach; True once more than MAX_TRAVEL_STOPS of them came
+        over at least APPROACH_STOP_TIME without the robot getting APPROACH_STOP_PROGRESS nearer
+        the target: whatever stops it is not something a replan gets round (it planned, drove and
+        stopped every 0.3 s for the last 500 s of a job in random world 13, knobs on, 1.56 m from
+        the banana). The time keeps a robot that starts among furniture (nine stops in ten
+        seconds, random world 17) from giving up before the map has shown it the way out."""
         if goal is None:
             return False
         distance = math.hypot(goal[0] - pose.x, goal[1] - pose.y)
         if job.stops_best is None or distance < job.stops_best - APPROACH_STOP_PROGRESS:
-            job.stops_best, job.approach_stops = distance, 0
+            job.stops_best, job.approach_stops, job.stops_since = distance, 0, now
         job.approach_stops += 1
-        return job.approach_stops > MAX_TRAVEL_STOPS
+        return job.approach_stops > MAX_TRAVEL_STOPS and now - job.stops_since >= APPROACH_STOP_TIME
 
     def _facing(self, target) -> float | None:
         """The map heading a tag target faces (perception's :meth:`facing`), else None."""

@@ -9,7 +9,7 @@ import pytest
 
 from fetchd.drivers.types import Pose2D
 from fetchd.navigation.job import Job
-from fetchd.navigation.mapped import APPROACH_STOP_PROGRESS, MAX_TRAVEL_STOPS
+from fetchd.navigation.mapped import APPROACH_STOP_PROGRESS, APPROACH_STOP_TIME, MAX_TRAVEL_STOPS
 from fetchd.navigation.reactive import NEAR_BAND, Clearance, forward_clearance
 from fetchd.testing.synthetic import Box, Scene
 
@@ -78,14 +78,15 @@ def test_an_approach_that_keeps_stopping_without_getting_nearer_fails_unreachabl
     job = Job("approach", "mapped", target="banana", phase="approach")
     goal = (1.56, 0.0)
     still = Pose2D(0.0, 0.0, 0.0)
-    assert not any(nav._approach_stopped(job, still, goal) for _ in range(MAX_TRAVEL_STOPS))
-    assert nav._approach_stopped(job, still, goal), "one stop too many at the same distance"
+    assert not any(nav._approach_stopped(job, still, goal, 0.3 * k) for k in range(MAX_TRAVEL_STOPS + 5)), \
+        "many stops in a few seconds: the map may yet show the way out"
+    assert nav._approach_stopped(job, still, goal, APPROACH_STOP_TIME), "too many stops, for long enough"
     # getting nearer starts the count again
     job = Job("approach", "mapped", target="banana", phase="approach")
     for k in range(3 * MAX_TRAVEL_STOPS):
         nearer = Pose2D(k * (APPROACH_STOP_PROGRESS + 0.01), 0.0, 0.0)
-        assert not nav._approach_stopped(job, nearer, (100.0, 0.0)), k
-    assert not nav._approach_stopped(job, still, None), "no goal: nothing to count against"
+        assert not nav._approach_stopped(job, nearer, (100.0, 0.0), 10.0 * k), k
+    assert not nav._approach_stopped(job, still, None, 1000.0), "no goal: nothing to count against"
 
 
 def test_an_approach_told_to_avoid_a_stand_spot_ends_on_another_side_of_the_table(tmp_path):
