@@ -331,8 +331,10 @@ def _grasp_failed(s: MissionState, inp: I.ManipResult, now: float, out: list) ->
             s = dataclasses.replace(s, researches=s.researches + 1)
             if cause is MC.OUT_OF_REACH and inp.where is not None:
                 # out of the arm's reach from where the approach stood (the object deep on its
-                # table from this side): the next approach stands elsewhere while it can
-                s = dataclasses.replace(s, avoid=(*s.avoid, inp.where))
+                # table from this side): the next approach stands elsewhere while it can, in the
+                # mode the leg began in (vision mode drives straight back to the same spot: random
+                # world 17, after a fallback, three times)
+                s = dataclasses.replace(s, avoid=(*s.avoid, inp.where), nav_mode=s.start_mode)
             _recovery(s, "research", s.researches, now, f"grasp {cause.value}: {inp.reason}", out)
             out.append(A.Say(f"I did not get {what}; looking again."))
             s = _enter(s, Phase.SEARCH, now, out, f"grasp {cause.value}")

@@ -303,6 +303,19 @@ def test_a_grasp_out_of_reach_searches_again_to_stand_somewhere_else():
     assert run.one(A.StartApproach).avoid == ((4.5, -1.0), (5.0, -0.5)), "a miss says nothing of reach"
 
 
+def test_a_grasp_out_of_reach_after_a_vision_fallback_searches_again_in_mapped_mode():
+    """Vision mode drives straight at the object, back to the stand spot that was out of reach
+    (random world 17: three times); the mapped mode the leg began in can choose another."""
+    run = Run({"max_researches": 2})
+    run.accept()
+    run.feed(I.NavFallback(run.seq, "unreachable"))
+    assert run.state.nav_mode == "vision"
+    run.feed(I.NavResult(run.seq, True, None, "reached", estimate=(5.0, -1.0)))
+    run.feed(I.ManipResult(run.seq, "failed", "out_of_reach", "too far", where=(4.5, -1.0)))
+    again = run.one(A.StartApproach)
+    assert (again.mode, again.avoid) == ("mapped", ((4.5, -1.0),))
+
+
 def test_not_held_after_the_retries_searches_again_from_the_last_sighting_a_bounded_number_of_times():
     run = Run({"max_researches": 1})
     run.accept()
