@@ -100,7 +100,9 @@ class _StubFaces:
         return [_StubFace()] if self.calls % 2 else None  # its own rate limit skips every other
 
 
-def test_worker_publishes_tag_and_face_detections():
+def _tags_worker(**kw):
+    """A worker with no object detector on a small fake camera, the robot standing at (1, 0):
+    (worker, clock, drivers, the events it published)."""
     cfg = config_mod.load(overrides={"fake": {"camera_width": 64, "camera_height": 48}})
     clock = ManualClock()
     drivers = DriverSet(cfg, clock)
@@ -108,9 +110,13 @@ def test_worker_publishes_tag_and_face_detections():
     events = EventBus()
     got = []
     events.subscribe(got.append)
+    worker = PerceptionWorker(cfg, drivers["camera"], None, Pose2D(1.0, 0.0, 0.0), events, clock, **kw)
+    return worker, clock, drivers, got
+
+
+def test_worker_publishes_tag_and_face_detections():
     faces = _StubFaces()
-    worker = PerceptionWorker(cfg, drivers["camera"], None, Pose2D(1.0, 0.0, 0.0), events, clock,
-                              tags=_StubTags(), faces=faces)
+    worker, clock, drivers, got = _tags_worker(tags=_StubTags(), faces=faces)
     seen = []
     worker.add_listener(lambda frame, dets: seen.append(None if dets is None else [d.class_name for d in dets]))
     for _ in range(4):
@@ -136,15 +142,7 @@ def test_a_withdrawn_estimate_is_gone_at_once_and_comes_back_only_from_new_sight
     """The mission stood where a bin's estimate is and saw no tag: it withdraws the estimate.
     ``best`` and ``facing`` stop answering at once; the old sightings are forgotten, so the
     estimate returns only when the tag is confirmed again from new frames."""
-    cfg = config_mod.load(overrides={"fake": {"camera_width": 64, "camera_height": 48}})
-    clock = ManualClock()
-    drivers = DriverSet(cfg, clock)
-    drivers.open()
-    events = EventBus()
-    got = []
-    events.subscribe(got.append)
-    tags = _StubTags()
-    worker = PerceptionWorker(cfg, drivers["camera"], None, Pose2D(1.0, 0.0, 0.0), events, clock, tags=tags)
+    worker, clock, drivers, got = _tags_worker(tags=_StubTags())
     for _ in range(3):
         worker.step()
         clock.advance(0.2)
