@@ -479,7 +479,7 @@ class MappedBehaviours:
         """:meth:`_approach_routes` ending away from the ``avoid`` stand spots (within AVOID_RADIUS
         of one: a grasp from there said the target was out of the arm's reach) while one does,
         else ending anywhere: a target that stands deep on its table from one side stands near
-        its edge on another (random worlds 8 and 17 failed three grasps from the far side)."""
+        its edge on another (random worlds 8 and 17 failed three grasps from a side where it lay deep)."""
         if avoid:
             route = self._approach_routes(start, goal, standoff, facing, self._spots_mask(avoid))
             if route.ok:

@@ -91,7 +91,7 @@ def test_an_approach_that_keeps_stopping_without_getting_nearer_fails_unreachabl
 
 def test_an_approach_told_to_avoid_a_stand_spot_ends_on_another_side_of_the_table(tmp_path):
     """A grasp from where an approach stood found the banana out of reach (random worlds 8 and 17,
-    from the table's far side): the next approach, given that stand spot, ends at least
+    from a side of the table where it lay deep): the next approach, given that stand spot, ends at least
     AVOID_RADIUS from it, at another side of the table; with every side avoided it still ends
     somewhere (the old way)."""
     from fetchd.navigation.mapped import AVOID_RADIUS
