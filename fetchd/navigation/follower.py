@@ -12,6 +12,14 @@ reactive depth check: an obstacle in the corridor nearer than
 stays stopped until it is given a new path. The caller renews the command every
 update; each lasts ``command_duration``, so a navigator that dies leaves a robot
 that stops by itself.
+
+After a reactive stop (:meth:`PathFollower.halt_for_obstacle`) the next path starts
+by turning in place onto its first leg, to within ALIGN_TOLERANCE, before driving:
+the planner keeps the path clear of the inflated obstacles, but driving on while
+still turning towards it swings the corridor into the obstacle it just stopped at.
+In random world 17 (knobs off) a robot starting beside a table, 27° off its path's
+first leg, drove, met the table top's corner at the corridor's edge, stopped, and did
+it again 65 times in 30 s.
 """
 
 from __future__ import annotations
@@ -22,6 +30,9 @@ from typing import Mapping, Sequence
 from ..drivers.types import Pose2D, wrap_angle
 from .commands import Command, stop
 from .params import section
+
+#: after a reactive stop, the next path is turned onto to within this (rad) before the robot drives
+ALIGN_TOLERANCE = math.radians(8.0)
 
 
 class PathFollower:
@@ -39,15 +50,24 @@ class PathFollower:
         self._path: list[tuple[float, float]] = []
         self._index = 0
         self._halted: str = "no path"
+        self._align_next = False       # a reactive stop came since the last path
+        self._aligning = False         # this path starts with a turn in place onto its first leg
 
     def set_path(self, waypoints: Sequence[tuple[float, float]]) -> None:
         """Follow ``waypoints`` (world x, y), the first usually the robot's own start cell."""
         self._path = [(float(x), float(y)) for x, y in waypoints]
         self._index = 0
         self._halted = "" if self._path else "no path"
+        if self._path:
+            self._aligning, self._align_next = self._align_next, False
 
     def clear(self) -> None:
         self.set_path([])
+
+    def halt_for_obstacle(self) -> None:
+        """Drop the path after a reactive stop; the next one begins aligned (see the module doc)."""
+        self.clear()
+        self._align_next = True
 
     @property
     def remaining(self) -> list[tuple[float, float]]:
@@ -82,6 +102,11 @@ class PathFollower:
         x, y = self._path[self._index]
         error = wrap_angle(math.atan2(y - pose.y, x - pose.x) - pose.theta)
         angular = max(-self.max_turn, min(self.max_turn, self.gain * error))
+        if self._aligning:
+            if abs(error) > ALIGN_TOLERANCE:
+                return Command("drive", 0.0, angular, self.duration,
+                               "turning onto the new path before driving (after a reactive stop)")
+            self._aligning = False
         if abs(error) > self.turn_in_place:
             return Command("drive", 0.0, angular, self.duration, "turning towards the next waypoint")
         gx, gy = self._path[-1]

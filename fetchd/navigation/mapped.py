@@ -545,7 +545,7 @@ class MappedBehaviours:
         (turning in place next to a table is how the robot gets away from it)."""
         cmd = self.follower.update(now, pose)
         if cmd.kind == "drive" and cmd.linear > 0.0 and clearance < self.cfg.reactive_stop_dist:
-            self.follower.clear()
+            self.follower.halt_for_obstacle()
             self._map_what_stopped(pose)
             job = self._job
             if job is not None:

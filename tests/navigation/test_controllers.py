@@ -194,3 +194,28 @@ def test_travel_room_is_where_the_round_body_touches_not_the_corridor_s_corner()
     assert room == pytest.approx(body, abs=0.015)
     assert room > corner + 0.03
     assert math.isinf(travel_room(frame(Scene([Box(0.35, 0.5, 0.4, 0.6, 0.0, 0.5)])), c)), "beside the body"
+
+
+def test_after_a_reactive_stop_the_next_path_is_turned_onto_before_driving():
+    """27 degrees off the first leg the follower drives at once, turning as it goes; after a
+    reactive stop it first turns in place to within ALIGN_TOLERANCE (the drive-and-turn swung the
+    corridor into the table top it had stopped at, 65 times in 30 s in random world 17)."""
+    from fetchd.navigation.follower import ALIGN_TOLERANCE
+    c = cfg()
+    path = [(0.0, 0.0), (math.cos(math.radians(27.0)), math.sin(math.radians(27.0)))]
+    f = PathFollower(c)
+    f.set_path(path)
+    assert f.update(0.0, Pose2D(0.0, 0.0, 0.0)).linear > 0.0, "an ordinary path: drive and turn"
+    f.halt_for_obstacle()
+    assert f.update(0.1, Pose2D(0.0, 0.0, 0.0)).kind == "stop", "no path until the replan"
+    f.set_path(path)
+    theta = 0.0
+    for k in range(100):
+        cmd = f.update(0.2 + 0.1 * k, Pose2D(0.0, 0.0, theta))
+        if cmd.linear > 0.0:
+            break
+        assert cmd.kind == "drive" and cmd.angular > 0.0, cmd
+        theta += cmd.angular * 0.1
+    assert abs(math.radians(27.0) - theta) <= ALIGN_TOLERANCE + 1e-9 and k > 0
+    f.set_path(path)                       # the path after that is an ordinary one again
+    assert f.update(20.0, Pose2D(0.0, 0.0, 0.0)).linear > 0.0
