@@ -96,6 +96,8 @@ class MissionState:
     dest_sighting: tuple[float, float] | None = None   #: the person's or the bin's
     #: where grasps found the object out of the arm's reach: the next search's approach ends elsewhere
     avoid: tuple[tuple[float, float], ...] = ()
+    #: places that found the bin's tag not in view where its estimate put it
+    bin_unseen: int = 0
     researches: int = 0
     fallbacks: int = 0
     grasps: int = 0                              #: grasp jobs started
@@ -363,10 +365,14 @@ def _delivery_failed(s: MissionState, inp: I.ManipResult, now: float, out: list)
                       estop=cause is MC.ESTOP)
     if cause in BIN_AGAIN and s.stage is Stage.PLACING and _dest(s).kind == "tag":
         # the bin's tag did not come back into view, or the bin is out of reach from here: as for a
-        # drop refused at the start, go back to the bin (while re-approaches remain); a tag not in
-        # view where its estimate says, looked for with the head and with the base turned, says the
-        # estimate is wrong (the map moved since it was seen): search for the bin afresh
-        return _reapproach_bin(s, inp.reason, now, out, withdraw=cause is MC.NOT_FOUND)
+        # drop refused at the start, go back to the bin (while re-approaches remain); a tag twice not
+        # in view where its estimate says, looked for with the head and with the base turned, says
+        # the estimate is wrong (the map moved since it was seen): search for the bin afresh. Once
+        # is not enough: withdrawn at the first miss, the estimate was right in random worlds 5
+        # and 8, and the search for the bin with the banana in hand ran out of time
+        unseen = s.bin_unseen + (cause is MC.NOT_FOUND)
+        s = dataclasses.replace(s, bin_unseen=unseen)
+        return _reapproach_bin(s, inp.reason, now, out, withdraw=cause is MC.NOT_FOUND and unseen >= 2)
     mc = {MC.STILL_HELD: MissionCause.STILL_HELD, MC.TIMEOUT: MissionCause.TIMEOUT,
           MC.ERROR: MissionCause.ERROR}.get(cause, MissionCause.DELIVERY_FAILED)
     step_name = {Stage.PLACING: "place", Stage.POSING: "hand-over pose", Stage.RELEASING: "release"}.get(

@@ -72,15 +72,17 @@ def test_a_drop_whose_tag_stays_out_of_view_or_out_of_reach_goes_back_to_the_bin
     run.feed(I.ManipResult(run.seq, "failed", cause, "place: tag:2 is not in view after looking 4 s"))
     assert run.state.phase is Phase.RETURN and run.state.holding and run.state.researches == 1
     again = run.one(A.StartApproach)
-    assert again.target == "tag:2"
-    # not in view where its estimate put it: the estimate is forgotten and the approach searches
-    # afresh, with no sighting to start from; a bin seen but out of reach keeps its estimate
-    withdrawn = run.of(A.Withdraw)
+    assert again.target == "tag:2" and again.near == (3.0, 1.0) and not run.of(A.Withdraw)
     if cause == "not_found":
-        assert [w.target for w in withdrawn] == ["tag:2"] and again.near is None
-        assert run.state.dest_sighting is None
-    else:
-        assert not withdrawn and again.near == (3.0, 1.0)
+        # twice not in view where its estimate put it: the estimate is forgotten and the approach
+        # searches afresh, with no sighting to start from; a bin out of reach keeps its estimate
+        run.feed(I.NavResult(run.seq, True, None, "reached the bin", estimate=(3.0, 1.0)))
+        run.one(A.PlaceInBin)
+        run.feed(I.ManipResult(run.seq, "failed", cause, "place: tag:2 is not in view after looking 4 s"))
+        again = run.one(A.StartApproach)
+        assert [w.target for w in run.of(A.Withdraw)] == ["tag:2"] and again.near is None
+        assert run.state.dest_sighting is None and run.state.researches == 2
+        return
     run.feed(I.NavResult(run.seq, True, None, "reached the bin"))
     run.one(A.PlaceInBin)
     run.feed(I.ManipResult(run.seq, "failed", "blocked", "place_lower: the arm stopped"))
