@@ -312,15 +312,16 @@ def _refine(field: LikelihoodField, pts: np.ndarray, start: Pose2D, mc: MatchCon
     """
     x0 = np.array([start.x, start.y, start.theta])
     pairs = _pairs(field)
+    def strayed(v: np.ndarray) -> bool:
+        return math.hypot(v[0] - x0[0], v[1] - x0[1]) > 3 * field.resolution
+
     x = _solve(field, pts, x0, mc, pairs)
-    strayed = math.hypot(x[0] - x0[0], x[1] - x0[1]) > 3 * field.resolution
-    if strayed:
+    if strayed(x):
         spring = _weak_spring(field, pts, x0, mc, pairs)
         if len(spring):
             x = _solve(field, pts, x0, mc, pairs, spring)
-            strayed = math.hypot(x[0] - x0[0], x[1] - x0[1]) > 3 * field.resolution
     refined = Pose2D(float(x[0]), float(x[1]), wrap_angle(float(x[2])))
-    if strayed or field.score(transform_points(refined, pts)) < field.score(transform_points(start, pts)) - 0.02:
+    if strayed(x) or field.score(transform_points(refined, pts)) < field.score(transform_points(start, pts)) - 0.02:
         return start
     return refined
 

@@ -31,22 +31,21 @@ from __future__ import annotations
 import math
 
 from ..drivers.types import wrap_angle
+from .grasping import TURN_DONE, TURN_RATE
 from .job import ManipJob
 from .looking import head_pan_towards, look_tilt, world_to_base
 from .outcome import Cause, Result
 
 #: a drop whose tag was seen longer ago first looks where it was, for this long (s), to see it again
 BIN_LOOK_TIME = 4.0
-#: ... then turns in place (rad/s) until the head, panned to the sighting, looks this far (rad)
-#: right of the base's heading: past the elbow's end, 0.11 m right of the centre line 0.13 m
-#: ahead of the camera (40°)
-SIDE_TURN_RATE, SIDE_BEARING = 0.4, math.radians(58.0)
+#: ... then turns in place (at the grasp's reposition rate, done within its tolerance) until the
+#: head, panned to the sighting, looks this far (rad) right of the base's heading: past the
+#: elbow's end, 0.11 m right of the centre line 0.13 m ahead of the camera (40°)
+SIDE_BEARING = math.radians(58.0)
 #: ... and looks there for this long (s) once turned
 SIDE_LOOK_TIME = 3.0
-#: a turn of the look is done within this (rad)
-TURN_DONE = math.radians(2.0)
-#: the turn back before the drop gives up after this long (s)
-TURN_BACK_TIME = math.pi / SIDE_TURN_RATE + 3.0
+#: the turn for the look, and the turn back before the drop, each give up after this long (s)
+TURN_TIME = math.pi / TURN_RATE + 3.0
 
 
 class BinLookPhases:
@@ -76,7 +75,7 @@ class BinLookPhases:
         turn = wrap_angle(job.look_heading - self.robot.pose.theta)
         if abs(turn) > TURN_DONE and job.look_turned is None:
             self._turn_base(turn)
-            if now - job.look_since > math.pi / SIDE_TURN_RATE + 3.0:
+            if now - job.look_since > TURN_TIME:
                 self.robot.stop_base()
                 self._finish(Result.FAILED, Cause.TIMEOUT, "place: the base did not turn to look beside the "
                                                            "arm for the bin's tag")
@@ -92,7 +91,7 @@ class BinLookPhases:
 
     def _phase_place_face_bin(self, job: ManipJob, frame, detections, now: float) -> None:
         """Back to the heading the look began at, then the drop from the fresh sighting."""
-        if now - job.phase_started > TURN_BACK_TIME:
+        if now - job.phase_started > TURN_TIME:
             self.robot.stop_base()
             self._finish(Result.FAILED, Cause.TIMEOUT, "place: the base did not turn back to the bin after "
                                                        "looking for its tag")
@@ -117,11 +116,6 @@ class BinLookPhases:
 
     def _look_moved(self, job: ManipJob) -> str:
         return f"turned {math.degrees(wrap_angle(self.robot.pose.theta - job.look_origin.theta)):+.0f}°"
-
-    def _turn_base(self, turn: float) -> None:
-        """One cycle's in-place turn towards ``turn`` (rad, left positive), slowing near the end."""
-        rate = min(SIDE_TURN_RATE, max(0.1, 2 * abs(turn)))
-        self.robot.drive(0.0, math.copysign(rate, turn), self.cfg.command_duration, source="manipulation")
 
     def _keep_looking_at(self, best) -> None:
         """The head on ``best``'s position from where the base stands now."""

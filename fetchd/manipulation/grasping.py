@@ -266,14 +266,19 @@ class GraspPhases:
         job.repositions += 1
         self.enter(job, "reposition", f"{why}: {note or hint.reason}")
 
+    def _turn_base(self, turn: float) -> None:
+        """One cycle's in-place turn towards ``turn`` (rad, left positive) at up to TURN_RATE, slowing
+        near the end (a reposition's turn, and the bin look's, :mod:`.bin_look`)."""
+        rate = min(TURN_RATE, max(0.1, 2 * abs(turn)))
+        self.robot.drive(0.0, math.copysign(rate, turn), self.cfg.command_duration, source="manipulation")
+
     def _phase_reposition(self, job: ManipJob, frame: RGBDFrame, detections, now: float) -> None:
         gx, gy, gtheta = job.reposition_goal
         pose = self.robot.pose
         dur = self.cfg.command_duration
         turn = math.atan2(math.sin(gtheta - pose.theta), math.cos(gtheta - pose.theta))
         if not job.reposition_turned and abs(turn) > TURN_DONE:
-            self.robot.drive(0.0, math.copysign(min(TURN_RATE, max(0.1, 2 * abs(turn))), turn), dur,
-                             source="manipulation")
+            self._turn_base(turn)
         else:
             job.reposition_turned = True
             ahead = (gx - pose.x) * math.cos(pose.theta) + (gy - pose.y) * math.sin(pose.theta)
