@@ -373,6 +373,14 @@ def _delivery_failed(s: MissionState, inp: I.ManipResult, now: float, out: list)
         unseen = s.bin_unseen + (cause is MC.NOT_FOUND)
         s = dataclasses.replace(s, bin_unseen=unseen)
         return _reapproach_bin(s, inp.reason, now, out, withdraw=cause is MC.NOT_FOUND and unseen >= 2)
+    if cause is MC.STILL_HELD and s.stage is Stage.PLACING:
+        # the fingers stopped short when the place opened them, and again after the retreat up:
+        # the object is caught between them (random worlds 5 and 14, a banana over the bin's middle,
+        # the fingers at 40 and 53 mm of the open 74). A release where the arm now is opens them
+        # again, twice, with the object lifted clear of whatever it touched; only a release that
+        # fails too ends the mission
+        _recovery(s, "release_again", 1, now, f"the place left {_what(s)} in the hand: {inp.reason}", out)
+        return _release(s, "the place left it between the fingers", now, out)
     mc = {MC.STILL_HELD: MissionCause.STILL_HELD, MC.TIMEOUT: MissionCause.TIMEOUT,
           MC.ERROR: MissionCause.ERROR}.get(cause, MissionCause.DELIVERY_FAILED)
     step_name = {Stage.PLACING: "place", Stage.POSING: "hand-over pose", Stage.RELEASING: "release"}.get(

@@ -1,4 +1,5 @@
-"""Mapped-mode behaviours: the 360° scan, frontier exploration, travel and the approach.
+"""Mapped-mode behaviours: the 360° scan, frontier exploration, travel and the approach
+(whose path's end is chosen in :mod:`.approach_route`).
 
 A mixin of :class:`~.navigator.Navigator`, kept apart so the navigator itself
 is about requests, threads and cycles, and this file about what the robot does
@@ -19,6 +20,7 @@ import numpy as np
 from ..drivers.types import Pose2D, RGBDFrame, wrap_angle
 from ..targets import Kind, Target
 from .approach import Approach
+from .approach_route import approach_route
 from .astar import nearest_free
 from .commands import Command, failed, stop
 from .frontiers import find_frontiers, prefer_current
@@ -61,14 +63,6 @@ CREEP_TIMEOUT = 15.0
 #: the grasp then decides (it turns the base, or says out of reach) rather than the mission
 #: falling back to vision mode, whose approach has no closing gap
 CLOSING_REACH = 0.18
-#: an approach's path ends within the standoff plus this (m) of the target when the map allows it
-#: (on the target's side of its table, where the creep can finish), else within the standoff plus
-#: the loose slack
-APPROACH_TIGHT_SLACK, APPROACH_REACH_SLACK = 0.1, 0.35
-#: an approach to a tag from its front ends within this (m) of the point a standoff out along its normal
-FRONT_REACH = 0.15
-#: an approach told to avoid stand spots ends at least this far (m) from each while it can
-AVOID_RADIUS = 0.35
 #: reactive stops a goto or home takes (each one replans) before it fails as blocked
 MAX_TRAVEL_STOPS = 8
 #: an approach that takes more than MAX_TRAVEL_STOPS reactive stops, over at least this long (s),
@@ -476,56 +470,8 @@ class MappedBehaviours:
         return facing(str(target))
 
     def _approach_route(self, start, goal, standoff: float, facing: float | None = None, avoid=()):
-        """:meth:`_approach_routes` ending away from the ``avoid`` stand spots (within AVOID_RADIUS
-        of one: a grasp from there said the target was out of the arm's reach) while one does,
-        else ending anywhere: a target that stands deep on its table from one side stands near
-        its edge on another (random worlds 8 and 17 failed three grasps from a side where it lay deep)."""
-        if avoid:
-            route = self._approach_routes(start, goal, standoff, facing, self._spots_mask(avoid))
-            if route.ok:
-                return route
-        return self._approach_routes(start, goal, standoff, facing)
-
-    def _spots_mask(self, spots) -> np.ndarray:
-        """Cells within AVOID_RADIUS of any of ``spots`` (world x, y)."""
-        grid = self.grid
-        mask = np.zeros(grid.log_odds.shape, dtype=np.uint8)
-        radius = max(1, int(round(AVOID_RADIUS / grid.resolution)))
-        for x, y in spots:
-            r, c = grid.world_to_cell(x, y)
-            cv2.circle(mask, (int(c), int(r)), radius, 1, -1)
-        return mask.astype(bool)
-
-    def _approach_routes(self, start, goal, standoff: float, facing: float | None = None,
-                         goal_blocked: np.ndarray | None = None):
-        """The path of an approach. A target with a ``facing`` (a tag: the map heading of its
-        outward normal) is approached from the front first: a path ending within FRONT_REACH of
-        the point ``standoff`` out along the normal, from where the tag stays in view for the
-        drop (an approach that ends beside or behind a bin cannot see its tag again). Then, or
-        for any other target, one ending where the last creep can finish (within the
-        standoff plus ``APPROACH_TIGHT_SLACK``: the target's own side of its table), over mapped
-        floor or else across unknown floor at a cost (the reactive check guards), then one ending
-        anywhere near — with the target's side not mapped yet, the known floor nearest the target
-        within the loose reach is across its table, where the creep stops at the edge out of the
-        arm's reach — then a squeeze through a gap the full margin shuts (seen through it). The
-        planner's goal is the free cell nearest the target within the reach, so the first plan is
-        the old one whenever that cell is near enough."""
-        blocked = ~traversable(self.grid)          # the inflation once, for both plans on mapped floor
-        ends = goal_blocked
-        if facing is not None:
-            front = (goal[0] + standoff * math.cos(facing), goal[1] + standoff * math.sin(facing))
-            route = plan_route(self.grid, start, front, reach=FRONT_REACH, blocked=blocked, goal_blocked=ends)
-            if route.ok:
-                return route
-        tight, loose = standoff + APPROACH_TIGHT_SLACK, standoff + APPROACH_REACH_SLACK
-        route = plan_route(self.grid, start, goal, reach=tight, blocked=blocked, goal_blocked=ends)
-        if not route.ok:      # the target's side not mapped yet: across unknown floor at a cost
-            route = plan_crossing(self.grid, start, goal, reach=tight, goal_blocked=ends)
-        if not route.ok:
-            route = plan_route(self.grid, start, goal, reach=loose, blocked=blocked, goal_blocked=ends)
-        if not route.ok:
-            route = plan_squeeze(self.grid, start, goal, reach=loose, goal_blocked=ends)
-        return route
+        """The approach's path on the navigator's map (:func:`.approach_route.approach_route`)."""
+        return approach_route(self.grid, start, goal, standoff, facing, avoid)
 
     def _detouring(self, pose: Pose2D, target, frame: RGBDFrame) -> bool:
         """Whether the path in hand first leads off the target's bearing by more than the

@@ -31,6 +31,8 @@ from .episode import sim_daemon
 
 #: how long (wall s) a cancelled mission may take to reach its terminal phase
 CANCEL_GRACE = 30.0
+#: the navigation and manipulation notes an episode keeps, the latest ones
+TRAIL_LENGTH = 80
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,10 @@ class MissionEpisode:
     report: str | None = None         #: the job's report folder
     transcript: str | None = None     #: what ``listen`` heard
     events: list[dict] = field(default_factory=list, repr=False)
+    #: the latest navigation and manipulation notes, each ``[sim s, kind, note, [x, y]]`` with the
+    #: robot's true position in the world frame: what a failed episode was doing when it ended (a
+    #: search that ran out of time says only "timeout" in its outcome)
+    trail: list[list] = field(default_factory=list, repr=False)
 
     @property
     def success(self) -> bool:
@@ -126,6 +132,16 @@ def run_mission(start: Callable[[str], Mapping[str, Any]], overrides: Mapping[st
             if ev.get("state") == "report":
                 reported.set()
     daemon.events.subscribe(on)
+    trail: collections.deque = collections.deque(maxlen=TRAIL_LENGTH)
+    truth_box: dict[str, Any] = {}
+
+    def note(ev: dict) -> None:
+        text = ev.get("note") or ev.get("reason")
+        if ev.get("kind") in ("navigation", "manipulation") and text and "truth" in truth_box:
+            robot = truth_box["truth"].robot_pose()
+            trail.append([round(daemon.robot.clock.now(), 1), ev["kind"], str(text)[:200],
+                          [round(robot[0], 2), round(robot[1], 2)]])
+    daemon.events.subscribe(note)
     t0 = time.monotonic()
     try:
         daemon.start()
@@ -133,6 +149,7 @@ def run_mission(start: Callable[[str], Mapping[str, Any]], overrides: Mapping[st
             address = daemon.server.address
             daemon.events.subscribe(lambda ev: on_any_event(address, ev))
         truth = daemon.drivers.providers["sim"].truth
+        truth_box["truth"] = truth
         before = _truth(daemon)
         started = dict(start(daemon.server.address))
         job = int(started["job"])
@@ -164,7 +181,7 @@ def run_mission(start: Callable[[str], Mapping[str, Any]], overrides: Mapping[st
                           reason, str(outcome.get("phase", "")), judge_delivery(started["command"], before, after),
                           phases, dict(record.get("durations", {})), dict(recoveries), float(sim_time),
                           time.monotonic() - t0, report or (f"{state_dir}/jobs/{job}" if final else None),
-                          transcript, events)
+                          transcript, events, list(trail))
 
 
 def _truth(daemon) -> dict:

@@ -200,12 +200,24 @@ def test_a_release_asked_for_before_the_pose_is_reached_happens_once_it_is():
     assert run.one(A.Release).why == "release requested"
 
 
-def test_a_place_that_leaves_the_object_in_the_gripper_fails_still_held():
+@pytest.mark.parametrize("released", [True, False])
+def test_a_place_that_leaves_the_object_in_the_gripper_releases_once_more(released):
+    """The fingers stopped short on the place and after its retreat: a release where the arm is
+    opens them again; it delivers if they open, and only its own failure ends the mission."""
     run = Run()
     run.accept()
     run.grasp_to_held()
     run.feed(I.NavResult(run.seq, True, None, "bin"))
     run.feed(I.ManipResult(run.seq, "failed", "still_held", "fingers stopped at 30 mm"))
+    assert run.state.phase is Phase.DELIVER and run.state.stage is Stage.RELEASING and run.state.holding
+    assert run.one(A.Recovery).kind == "release_again" and not run.of(A.StopAll)
+    run.one(A.Release)
+    if released:
+        run.feed(I.ManipResult(run.seq, "placed", None, "released where the arm is (open 2 times)"))
+        assert run.state.phase is Phase.DONE and not run.state.holding
+        assert "released: the place left it between the fingers" in run.state.outcome.reason
+        return
+    run.feed(I.ManipResult(run.seq, "failed", "still_held", "fingers stopped at 30 mm after 2 opens"))
     out = run.state.outcome
     assert (run.state.phase, out.cause, out.detail) == (Phase.FAILED, MissionCause.STILL_HELD, "still_held")
     assert run.of(A.StopAll)

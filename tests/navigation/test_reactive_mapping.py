@@ -94,7 +94,7 @@ def test_an_approach_told_to_avoid_a_stand_spot_ends_on_another_side_of_the_tabl
     from a side of the table where it lay deep): the next approach, given that stand spot, ends at least
     AVOID_RADIUS from it, at another side of the table; with every side avoided it still ends
     somewhere (the old way)."""
-    from fetchd.navigation.mapped import AVOID_RADIUS
+    from fetchd.navigation.approach_route import AVOID_RADIUS
     nav, _, _ = stub_navigator(tmp_path, grid_size=160)
     g = nav.grid
     g.log_odds[:] = -3.0
