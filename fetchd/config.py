@@ -353,7 +353,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "align_turn_rate": Field(0.4, number(0.0, 10.0, lo_open=True), "top turn rate (rad/s) while re-centring a drifting target (proportional below it)"),
         "target_lost_timeout": Field(3.0, number(0.0, 600.0), "approach and vision mode: seconds without a sighting before the target counts as lost"),
         "vision_speed": Field(0.12, number(0.0, 5.0, lo_open=True), "vision mode: forward speed (m/s); slow, since it has no map"),
-        "vision_scan_rate": Field(0.5, number(0.0, 10.0, lo_open=True), "vision mode: turn rate (rad/s) while scanning for the target"),
+        "vision_scan_rate": Field(0.8, number(0.0, 10.0, lo_open=True), "vision mode: turn rate (rad/s) while scanning for the target (the mapped scans turn at 0.8)"),
         "vision_slow_dist": Field(1.0, number(0.0, 100.0), "vision mode: speed ramps down linearly inside this distance (m) of the standoff"),
         "vision_roam_legs": Field(4, integer(0, 100), "vision mode: the search ends not_found when this many roaming legs in a row would find nothing unseen to look at (0: fail after the first full turn)"),
         "vision_roam_dist": Field(2.0, number(0.1, 50.0), "vision mode: length of one roaming leg (m)"),

@@ -75,6 +75,9 @@ APPROACH_STOP_TIME = 30.0
 HOME_TRAIL_AFTER_STOPS = 4
 #: times an approach that lost sight of its target restarts from perception's estimate
 MAX_APPROACH_RESTARTS = 3
+#: turn rate (rad/s) of the 360° scans: at 5 frames a second the camera turns 9° a frame, so
+#: the detector sees an object in six or seven frames of a turn and every heading is mapped
+SCAN_RATE = 0.8
 #: the phases of a job turning in place to look around (see MappedBehaviours._scan)
 SCANS = ("near_scan", "scan")
 #: times a goto or home backs straight out of the inflated margin (BACKUP_TIME each) before planning
@@ -102,7 +105,7 @@ class MappedBehaviours:
             job.scanned, job.last_theta = 0.0, None
             return None if job.phase == "explore" else stop("stop", "near scan done; scanning farther")
         what = "near scan, head down" if job.phase == "near_scan" else "scan"
-        return Command("drive", 0.0, self.cfg.vision_scan_rate * 1.6,
+        return Command("drive", 0.0, min(SCAN_RATE, self.cfg.max_turn_rate),
                        self.cfg.command_duration,
                        f"360-degree {what} ({math.degrees(job.scanned):.0f} deg)")
 
