@@ -82,8 +82,8 @@ def main() -> int:
     ap.add_argument("--wall-timeout", type=float, default=3600.0, help="per episode, seconds (a safety net)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="config override (TOML value), e.g. mission.max_researches=1")
-    ap.add_argument("--json", metavar="PATH", help="also write every episode's record to PATH (with its trail: "
-                    "the last navigation and manipulation notes, the true robot position at each)")
+    ap.add_argument("--json", metavar="PATH", help="also write every episode's record to PATH (with its trail: the "
+                    "last navigation and manipulation notes, phases and recoveries, the true robot position at each)")
     ap.add_argument("--worker", metavar="TASK_JSON", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:

@@ -54,9 +54,9 @@ class MissionEpisode:
     report: str | None = None         #: the job's report folder
     transcript: str | None = None     #: what ``listen`` heard
     events: list[dict] = field(default_factory=list, repr=False)
-    #: the latest navigation and manipulation notes, each ``[sim s, kind, note, [x, y]]`` with the
-    #: robot's true position in the world frame: what a failed episode was doing when it ended (a
-    #: search that ran out of time says only "timeout" in its outcome)
+    #: the latest navigation and manipulation notes, mission phases and recoveries, each
+    #: ``[sim s, kind, note, [x, y]]`` with the robot's true position in the world frame: what a
+    #: failed episode was doing when it ended (a search out of time says only "timeout")
     trail: list[list] = field(default_factory=list, repr=False)
 
     @property
@@ -137,7 +137,9 @@ def run_mission(start: Callable[[str], Mapping[str, Any]], overrides: Mapping[st
 
     def note(ev: dict) -> None:
         text = ev.get("note") or ev.get("reason")
-        if ev.get("kind") in ("navigation", "manipulation") and text and "truth" in truth_box:
+        if ev.get("kind") == "mission":
+            text = ev.get("recovery") or (f"{ev['phase']}" if ev.get("phase") else None)
+        if ev.get("kind") in ("navigation", "manipulation", "mission") and text and "truth" in truth_box:
             robot = truth_box["truth"].robot_pose()
             trail.append([round(daemon.robot.clock.now(), 1), ev["kind"], str(text)[:200],
                           [round(robot[0], 2), round(robot[1], 2)]])
