@@ -7,7 +7,13 @@ drifts more than ``drift_stop_px`` off the image centre the robot stops and
 turns in place (towards the target, at ``heading_gain`` × its bearing, at
 most ``align_turn_rate``) until it is back
 within ``drift_resume_px`` — the hysteresis stops it dithering at the threshold
-— and then replans from the fresh estimate. The approach ends *reached* when
+— and then replans from the fresh estimate. The turn servos on the map heading
+the sighting puts the target at (the base's heading at capture plus the
+target's bearing in that frame, :attr:`Sighting.aim`) against the live pose,
+and waits on it for a fresh frame: turning by the last frame's pixel offset
+until the next frame arrived, the robot turned past the window by the frame's
+age (camera latency plus a frame interval) each time, and swung from one side
+to the other for 580 s, 5 m from the banana (random world 2, knobs on). The approach ends *reached* when
 the target is within ``standoff`` of the base origin (an estimate that jumps by more
 than REPLAN_JUMP on the way is planned to afresh), and *failed* when no
 sighting has arrived for ``target_lost_timeout`` (cause ``lost_target``: the
@@ -27,7 +33,7 @@ from __future__ import annotations
 import math
 from typing import Mapping
 
-from ..drivers.types import Pose2D
+from ..drivers.types import Pose2D, wrap_angle
 from .commands import Command, stop
 from .outcome import Cause
 from .params import section
@@ -36,6 +42,9 @@ from .sighting import Sighting
 FOLLOW = Command("follow", reason="following the path")
 #: slowest re-centring turn (rad/s), so a target just outside the window is still reached
 MIN_ALIGN_RATE = 0.08
+#: a re-centring turn on a sighting's map heading stops within this share of ``drift_resume_px``
+#: of it and waits for a fresh frame to say whether the target is centred
+AIM_SHARE = 0.5
 #: an estimate that moves this far (m) between sightings is a different place (perception
 #: withdrew one estimate for another, see fetchd.perception.refutation): plan to it afresh
 #: rather than finish a path to where the target is not
@@ -59,6 +68,7 @@ class Approach:
         self.last: Sighting | None = None
         self.reason = ""
         self.cause: Cause | None = None
+        self.aim: float | None = None      # the map heading the latest sighting puts the target at
 
     def update(self, now: float, pose: Pose2D, sighting: Sighting | None) -> Command:
         if self.state in ("reached", "failed"):
@@ -66,6 +76,7 @@ class Approach:
         jump = 0.0
         if sighting is not None:
             self.last = sighting
+            self.aim = sighting.aim
             if sighting.world is not None:
                 if self.goal is not None:
                     jump = math.hypot(sighting.world[0] - self.goal[0], sighting.world[1] - self.goal[1])
@@ -83,10 +94,10 @@ class Approach:
             if fresh and abs(offset) <= self.drift_resume:
                 self.state = "following"
                 return stop("plan", f"target re-centred ({offset:+.0f} px); replanning", self.goal)
-            return self._turn(offset, self.last.bearing)
+            return self._turn(offset, pose)
         if fresh and abs(offset) > self.drift_stop:
             self.state = "aligning"
-            return self._turn(offset, self.last.bearing)
+            return self._turn(offset, pose)
         if jump > REPLAN_JUMP and self.state == "following":
             return stop("plan", f"target estimate moved {jump:.2f} m; replanning", self.goal)
         if self.state == "idle":
@@ -102,10 +113,20 @@ class Approach:
         if self.state == "following":
             self.state = "idle"
 
-    def _turn(self, offset: float, bearing: float) -> Command:
-        # proportional, up to align_turn_rate: a fixed rate turned past the re-centred window
-        # between two frames, and the robot swung from side to side (seen in the simulator)
-        rate = min(self.turn_rate, max(MIN_ALIGN_RATE, self.gain * abs(bearing)))
+    def _turn(self, offset: float, pose: Pose2D) -> Command:
+        """The re-centring turn: towards the latest sighting's map heading when it has one (the
+        module docstring says why), else by its bearing in the image. Proportional, up to
+        align_turn_rate: a fixed rate turned past the re-centred window between two frames, and
+        the robot swung from side to side (seen in the simulator)."""
+        if self.aim is not None:
+            error = wrap_angle(self.aim - pose.theta)
+            if abs(error) <= math.atan2(AIM_SHARE * self.drift_resume, self.last.fx):
+                return stop("stop", f"target {offset:+.0f} px off centre when last seen; turned onto its "
+                                    "bearing, waiting for a fresh frame")
+            rate = min(self.turn_rate, max(MIN_ALIGN_RATE, self.gain * abs(error)))
+            return Command("drive", 0.0, math.copysign(rate, error), self.duration,
+                           f"target {offset:+.0f} px off centre; turning {math.degrees(error):+.0f} deg to re-centre")
+        rate = min(self.turn_rate, max(MIN_ALIGN_RATE, self.gain * abs(self.last.bearing)))
         angular = -math.copysign(rate, offset)
         return Command("drive", 0.0, angular, self.duration,
                        f"target {offset:+.0f} px off centre; turning to re-centre")

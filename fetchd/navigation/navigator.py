@@ -36,6 +36,8 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
+
 from ..description import DEFAULT, RobotDescription
 from ..drivers.types import Pose2D, RGBDFrame
 from ..errors import CommandRejected, FetchdError
@@ -316,7 +318,12 @@ class Navigator(MappedBehaviours):
         rng = None if world is None else math.hypot(world[0] - pose.x, world[1] - pose.y)
         intr = frame.intrinsics
         u = (det.x1 + det.x2) / 2.0
-        return Sighting(frame.stamp, u, intr.cx, intr.fx, world, rng, det.box)
+        # the optical axis's map heading at capture: the localiser's pose then, plus the camera's
+        # yaw on the base (its pan; the optical frame's z axis is the view direction)
+        captured = self._frame_pose
+        axis = np.asarray(frame.camera_pose, dtype=float)[:3, 2]
+        heading = None if captured is None else captured.theta + math.atan2(float(axis[1]), float(axis[0]))
+        return Sighting(frame.stamp, u, intr.cx, intr.fx, world, rng, det.box, heading)
 
     # -- commands and results ------------------------------------------------------------
     def _apply(self, job: Job, cmd: Command) -> None:

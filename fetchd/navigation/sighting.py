@@ -20,7 +20,10 @@ class Sighting:
     ``cx``, ``fx``: the image's principal point and focal length (px);
     ``world``: estimated (x, y) in the world frame, or None without depth;
     ``range``: distance from the base origin to the target (m), or None;
-    ``box``: (x1, y1, x2, y2) pixels, passed to the reactive check's exclusion.
+    ``box``: (x1, y1, x2, y2) pixels, passed to the reactive check's exclusion;
+    ``heading``: the base's heading (rad, map frame) when the frame was captured, or None:
+    with it, the target's bearing is a fixed heading on the map (:attr:`aim`), which a turn
+    can servo on with odometry however late the sighting arrives.
     """
 
     stamp: float
@@ -30,6 +33,7 @@ class Sighting:
     world: tuple[float, float] | None = None
     range: float | None = None
     box: tuple[float, float, float, float] | None = None
+    heading: float | None = None
 
     @property
     def offset_px(self) -> float:
@@ -40,3 +44,9 @@ class Sighting:
     def bearing(self) -> float:
         """Angle (rad) of the target left (+) of the optical axis, the base's angular sense."""
         return -math.atan2(self.u - self.cx, self.fx)
+
+    @property
+    def aim(self) -> float | None:
+        """The map heading (rad) that puts the target on the optical axis, or None without
+        :attr:`heading`."""
+        return None if self.heading is None else self.heading + self.bearing

@@ -113,6 +113,47 @@ def test_approach_drift_stops_rotates_and_replans_with_hysteresis():
     assert far.update(0.1, Pose2D(), seen(0.1, offset=-300.0)).angular == pytest.approx(0.4), "capped"
 
 
+def _align_loop(with_heading: bool, age_frames: int = 5, every: int = 3, seconds: float = 30.0):
+    """The approach re-centring a target 15 deg off, in closed loop: the base turns at the
+    commanded rate, a frame comes every 0.2 s, every ``every``-th has a detection, and each
+    sighting arrives ``age_frames`` frames after its capture (camera latency, and perception
+    behind under load). Returns how many times it re-centred (aligning, then following) and the
+    true heading error (rad) at the end."""
+    fx = 277.0                                            # 320 px wide at about 60 deg
+    a = Approach(cfg(drift_stop_px=60, drift_resume_px=40, align_turn_rate=0.4))
+    aim, dt = math.radians(15.0), 0.2
+    theta, history, t, k, centred, before = 0.0, [], 0.0, 0, 0, None
+    a.update(0.0, Pose2D(), Sighting(0.0, 160.0, 160.0, fx, (3.0, 0.0)))   # confirmed: following
+    while t < seconds:
+        t, k = t + dt, k + 1
+        history.append(theta)
+        s = None
+        if len(history) > age_frames and k % every == 0:
+            then = history[-1 - age_frames]               # the heading when this frame was captured
+            offset = -fx * math.tan(wrap_angle(aim - then))
+            s = Sighting(t - age_frames * dt, 160.0 + offset, 160.0, fx, (3.0, 0.5),
+                         heading=then if with_heading else None)
+        cmd = a.update(t, Pose2D(0.0, 0.0, theta), s)
+        centred += before == "aligning" and a.state == "following"
+        before = a.state
+        theta += (cmd.angular if cmd.kind == "drive" else 0.0) * dt    # following: the path's business
+    return centred, wrap_angle(aim - theta)
+
+
+def test_approach_re_centres_on_the_map_heading_of_a_late_sighting():
+    """Sightings a second old: turning by the last frame's pixels until the next one overshoots
+    the window, re-centres on a stale frame and starts again (random world 2, knobs on: 580 s
+    swinging 5 m from the banana); turning onto the map heading the sighting gives, against the
+    live pose, and waiting there for a fresh frame, re-centres once and stays centred."""
+    centred, error = _align_loop(with_heading=True)
+    assert centred == 1 and abs(error) <= math.atan2(40.0, 277.0), (centred, math.degrees(error))
+    centred, _ = _align_loop(with_heading=False)
+    assert centred >= 5, "without the capture heading the same loop swings (the case the aim fixes)"
+    s = Sighting(stamp=0.0, u=CX + 100.0, cx=CX, fx=FX, heading=0.5)
+    assert s.aim == pytest.approx(0.5 - math.atan2(100.0, FX)), "right of centre: a heading clockwise of it"
+    assert Sighting(stamp=0.0, u=CX, cx=CX, fx=FX).aim is None
+
+
 def test_approach_replans_on_request():
     a = Approach(cfg())
     a.update(0.0, Pose2D(), seen(0.0))
