@@ -8,15 +8,16 @@ turns in place (towards the target, at ``heading_gain`` × its bearing, at
 most ``align_turn_rate``) until it is back
 within ``drift_resume_px`` — the hysteresis stops it dithering at the threshold
 — and then replans from the fresh estimate. The turn servos on the map heading
-the sighting puts the target at (the base's heading at capture plus the
+the sighting puts the target at (the optical axis's heading at capture plus the
 target's bearing in that frame, :attr:`Sighting.aim`) against the live pose,
 and waits on it for a fresh frame: turning by the last frame's pixel offset
 until the next frame arrived, the robot turned past the window by the frame's
 age (camera latency plus a frame interval) each time, and swung from one side
-to the other for 580 s, 5 m from the banana (random world 2, knobs on). The approach ends *reached* when
-the target is within ``standoff`` of the base origin (an estimate that jumps by more
-than REPLAN_JUMP on the way is planned to afresh), and *failed* when no
-sighting has arrived for ``target_lost_timeout`` (cause ``lost_target``: the
+to the other for 580 s, 5 m from the banana (random world 2, knobs on).
+
+The approach ends *reached* when the target is within ``standoff`` of the base
+origin (an estimate that jumps by more than REPLAN_JUMP on the way is planned
+to afresh), and *failed* when no sighting has arrived for ``target_lost_timeout`` (cause ``lost_target``: the
 navigator restarts from perception's estimate while it has one, else the job
 fails, and may continue in vision mode, see :mod:`.fallback`).
 
@@ -124,8 +125,8 @@ class Approach:
                 return stop("stop", f"target {offset:+.0f} px off centre when last seen; turned onto its "
                                     "bearing, waiting for a fresh frame")
             rate = min(self.turn_rate, max(MIN_ALIGN_RATE, self.gain * abs(error)))
-            return Command("drive", 0.0, math.copysign(rate, error), self.duration,
-                           f"target {offset:+.0f} px off centre; turning {math.degrees(error):+.0f} deg to re-centre")
+            return Command("drive", 0.0, math.copysign(rate, error), self.duration, f"target {offset:+.0f} px "
+                           f"off centre; turning {math.degrees(error):+.0f} deg to re-centre")
         rate = min(self.turn_rate, max(MIN_ALIGN_RATE, self.gain * abs(self.last.bearing)))
         angular = -math.copysign(rate, offset)
         return Command("drive", 0.0, angular, self.duration,

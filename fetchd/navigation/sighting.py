@@ -21,9 +21,10 @@ class Sighting:
     ``world``: estimated (x, y) in the world frame, or None without depth;
     ``range``: distance from the base origin to the target (m), or None;
     ``box``: (x1, y1, x2, y2) pixels, passed to the reactive check's exclusion;
-    ``heading``: the base's heading (rad, map frame) when the frame was captured, or None:
-    with it, the target's bearing is a fixed heading on the map (:attr:`aim`), which a turn
-    can servo on with odometry however late the sighting arrives.
+    ``heading``: the optical axis's heading (rad, map frame) when the frame was captured — the
+    base's heading then plus the camera's pan — or None: with it, the target's bearing is a
+    fixed heading on the map (:attr:`aim`), which a turn can servo on with odometry however
+    late the sighting arrives.
     """
 
     stamp: float
