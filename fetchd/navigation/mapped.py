@@ -73,6 +73,8 @@ APPROACH_STOP_TIME = 30.0
 #: the map's way keeps running into something the grid does not hold (nearer the camera than
 #: navigation.ray_min, or below the depth band), and the trail is floor the robot drove
 HOME_TRAIL_AFTER_STOPS = 4
+#: a trip is retraced along the trail only to a goal the trail came this near (m)
+TRAIL_GOAL_NEAR = 0.5
 #: times an approach that lost sight of its target restarts from perception's estimate
 MAX_APPROACH_RESTARTS = 3
 #: turn rate (rad/s) of the 360° scans: at 5 frames a second the camera turns 9° a frame, so
@@ -342,11 +344,13 @@ class MappedBehaviours:
 
     def _route_to(self, job: Job, pose: Pose2D, goal, reach: float):
         """``(waypoints or None, route kind, why)``: the first of map, squeeze (:mod:`.squeeze`),
-        crossing and (home) trail; a trip home that the map's way has stopped
+        crossing and trail (home, or a goto to a place the trail passed: the mission's trip to
+        where its command was given); such a trip that the map's way has stopped
         :data:`HOME_TRAIL_AFTER_STOPS` times takes the trail first (in random world 1 a return
         home failed ``blocked`` after 9 reactive stops, on a map that showed a way)."""
         start = (pose.x, pose.y)
-        if job.kind == "home" and job.reactive_stops >= HOME_TRAIL_AFTER_STOPS:
+        retraceable = job.kind in ("home", "goto")
+        if retraceable and job.reactive_stops >= HOME_TRAIL_AFTER_STOPS:
             trail = self._trail_route(start, goal)
             if trail is not None:
                 return trail, "trail", f"{job.reactive_stops} reactive stops on the map's way"
@@ -360,15 +364,24 @@ class MappedBehaviours:
         crossing = plan_crossing(self.grid, start, goal, reach=reach)
         if crossing.ok:
             return crossing.waypoints, "crossing", f"no path through known free space ({why})"
-        trail = self._trail_route(start, goal) if job.kind == "home" else None
+        trail = self._trail_route(start, goal) if retraceable else None
         if trail is not None:
             return trail, "trail", f"no path on the map ({why})"
         return None, "map", why
 
     def _trail_route(self, start, goal):
         """Waypoints from ``start`` back along the driven trail to ``goal`` (:func:`.trail.retrace`),
-        or None when there is no trail to follow."""
-        waypoints = retrace(self.localisation.trail(), goal)
+        or None when there is no trail to follow or it never came within TRAIL_GOAL_NEAR of
+        ``goal`` (the last leg, from the trail to the goal, is off the floor the robot drove).
+        Why a goto too: the mission goes back to where its command was given with a goto, and
+        in random world 1 (vision mode, which maps nothing) that trip failed "no path" 10 m out."""
+        trail = self.localisation.trail()
+        if len(trail) == 0:
+            return None
+        pts = np.asarray(trail, dtype=np.float64).reshape(-1, 2)
+        if float(np.min(np.hypot(pts[:, 0] - goal[0], pts[:, 1] - goal[1]))) > TRAIL_GOAL_NEAR:
+            return None
+        waypoints = retrace(trail, goal)
         return [start, *waypoints[1:]] if len(waypoints) >= 2 else None
 
     def _mapped_approach(self, job: Job, frame: RGBDFrame, sighting: Sighting | None,

@@ -42,6 +42,21 @@ def _drive_through(nav, robot, points):
         nav.localisation.record_path(robot.odometry.pose)
 
 
+def test_a_goto_to_where_the_trail_passed_retraces_it_when_the_map_has_no_way(tmp_path):
+    nav, robot, _ = stub_navigator(tmp_path, grid_size=160)
+    g = _two_rooms(nav, door="closed")
+    _drive_through(nav, robot, [(-2.0 + 0.05 * i, 0.0) for i in range(81)] + [(2.0, 0.05 * i) for i in range(1, 21)])
+    pose = robot.pose
+    back = (-1.5, 0.1)                               # 0.1 m off the trail: the command's pose
+    assert not plan_route(g, (pose.x, pose.y), back, reach=0.3).ok
+    job = Job("goto", "mapped", goal=back, phase="plan")
+    cmd = nav._travel(job, pose, 0.0, 5.0, back, reach=0.3)
+    assert job.route == "trail" and cmd.kind != "failed", cmd.reason
+    assert math.hypot(nav.path[-1][0] - back[0], nav.path[-1][1] - back[1]) < 1e-6
+    off = Job("goto", "mapped", goal=(-2.0, 1.5), phase="plan")   # 1.5 m from anywhere it drove
+    assert nav._travel(off, pose, 0.0, 5.0, (-2.0, 1.5), reach=0.3).kind == "failed"
+
+
 def test_home_by_the_trail_when_the_doorway_is_closed(tmp_path):
     nav, robot, _ = stub_navigator(tmp_path, grid_size=160)
     g = _two_rooms(nav, door="closed")
@@ -82,9 +97,16 @@ def test_home_takes_the_trail_after_reactive_stops_on_the_maps_way(tmp_path):
     cmd = nav._travel(job, pose, 0.0, 5.0, home, reach=0.3)
     assert job.route == "trail" and cmd.kind != "failed", cmd.reason
     assert math.hypot(nav.path[-1][0] - home[0], nav.path[-1][1] - home[1]) < 1e-6
-    goto = Job("goto", "mapped", goal=home, phase="plan")      # a goto has no trail to take
+    # a goto to where the trail passed (the mission's trip back to where its command was given)
+    # takes it as home does; a goto to a place the robot never drove through keeps to the map
+    goto = Job("goto", "mapped", goal=home, phase="plan")
     goto.reactive_stops = HOME_TRAIL_AFTER_STOPS
     nav._travel(goto, pose, 0.0, 5.0, home, reach=0.3)
+    assert goto.route == "trail"
+    elsewhere = (-2.0, 1.5)
+    goto = Job("goto", "mapped", goal=elsewhere, phase="plan")
+    goto.reactive_stops = HOME_TRAIL_AFTER_STOPS
+    nav._travel(goto, pose, 0.0, 5.0, elsewhere, reach=0.3)
     assert goto.route == "map"
 
 
