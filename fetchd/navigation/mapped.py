@@ -374,7 +374,7 @@ class MappedBehaviours:
         or None when there is no trail to follow or it never came within TRAIL_GOAL_NEAR of
         ``goal`` (the last leg, from the trail to the goal, is off the floor the robot drove).
         Why a goto too: the mission goes back to where its command was given with a goto, and
-        in random world 1 (vision mode, which maps nothing) that trip failed "no path" 10 m out."""
+        in random world 1, after a search in vision mode, that trip failed "no path" 10 m out."""
         trail = self.localisation.trail()
         if len(trail) == 0:
             return None
