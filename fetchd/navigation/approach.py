@@ -17,9 +17,10 @@ to the other for 580 s, 5 m from the banana (random world 2, knobs on).
 
 The approach ends *reached* when the target is within ``standoff`` of the base
 origin (an estimate that jumps by more than REPLAN_JUMP on the way is planned
-to afresh), and *failed* when no sighting has arrived for ``target_lost_timeout`` (cause ``lost_target``: the
-navigator restarts from perception's estimate while it has one, else the job
-fails, and may continue in vision mode, see :mod:`.fallback`).
+to afresh), and *failed* when no sighting has arrived for
+``target_lost_timeout`` (cause ``lost_target``: the navigator restarts from
+perception's estimate while it has one, else the job fails, and may continue in
+vision mode, see :mod:`.fallback`).
 
 States: ``idle`` (no estimate yet: keep exploring), ``following`` (the navigator
 follows a path to :attr:`goal`), ``aligning``, ``reached``, ``failed``. The

@@ -375,13 +375,7 @@ class MappedBehaviours:
         ``goal`` (the last leg, from the trail to the goal, is off the floor the robot drove).
         Why a goto too: the mission goes back to where its command was given with a goto, and
         in random world 1, after a search in vision mode, that trip failed "no path" 10 m out."""
-        trail = self.localisation.trail()
-        if len(trail) == 0:
-            return None
-        pts = np.asarray(trail, dtype=np.float64).reshape(-1, 2)
-        if float(np.min(np.hypot(pts[:, 0] - goal[0], pts[:, 1] - goal[1]))) > TRAIL_GOAL_NEAR:
-            return None
-        waypoints = retrace(trail, goal)
+        waypoints = retrace(self.localisation.trail(), goal, near=TRAIL_GOAL_NEAR)
         return [start, *waypoints[1:]] if len(waypoints) >= 2 else None
 
     def _mapped_approach(self, job: Job, frame: RGBDFrame, sighting: Sighting | None,

@@ -19,13 +19,16 @@ import numpy as np
 
 
 def retrace(trail: Sequence[tuple[float, float]], home: tuple[float, float],
-            spacing: float = 0.3) -> list[tuple[float, float]]:
-    """Waypoints from the trail's end back to ``home`` along the trail, loops cut; [] if no trail."""
+            spacing: float = 0.3, near: float = math.inf) -> list[tuple[float, float]]:
+    """Waypoints from the trail's end back to ``home`` along the trail, loops cut; [] if no trail,
+    or if it never came within ``near`` of ``home`` (the last leg would be off the floor driven)."""
     if len(trail) == 0:
         return []
     pts = np.asarray(trail, dtype=np.float64).reshape(-1, 2)
     d_home = np.hypot(pts[:, 0] - home[0], pts[:, 1] - home[1])
     start = int(np.argmin(d_home))            # the visit nearest home (the earliest such)
+    if d_home[start] > near:
+        return []
     back = pts[start:][::-1]                  # now -> that visit
     out = [tuple(back[0])]
     i, n = 0, len(back)

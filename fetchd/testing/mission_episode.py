@@ -138,7 +138,7 @@ def run_mission(start: Callable[[str], Mapping[str, Any]], overrides: Mapping[st
     def note(ev: dict) -> None:
         text = ev.get("note") or ev.get("reason")
         if ev.get("kind") == "mission":
-            text = ev.get("recovery") or (f"{ev['phase']}" if ev.get("phase") else None)
+            text = ev.get("recovery") or ev.get("phase")
         if ev.get("kind") in ("navigation", "manipulation", "mission") and text and "truth" in truth_box:
             robot = truth_box["truth"].robot_pose()
             trail.append([round(daemon.robot.clock.now(), 1), ev["kind"], str(text)[:200],

@@ -38,6 +38,8 @@ def test_home_off_the_trail_is_the_last_step_and_no_trail_gives_nothing():
     way = retrace(_polyline((0, 0), (2, 0)), (-0.5, 0.2))
     assert way[-2] == (0.0, 0.0) and way[-1] == (-0.5, 0.2)
     assert retrace([], (0, 0)) == []
+    assert retrace(_polyline((0, 0), (2, 0)), (-0.5, 0.2), near=0.5) == [], "never within 0.5 m of it"
+    assert retrace(_polyline((0, 0), (2, 0)), (-0.3, 0.2), near=0.5)[-1] == (-0.3, 0.2)
 
 
 def test_the_planner_can_follow_a_diagonal_trail_where_nothing_else_is_traversable():
